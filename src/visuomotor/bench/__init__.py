@@ -1,0 +1,1 @@
+"""Benchmarks: suites of scenarios, timing, statistics and reports."""

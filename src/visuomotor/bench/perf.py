@@ -1,0 +1,86 @@
+"""Timings: µs per control step of each law on the Panda, and simulator steps per second (one core)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from visuomotor.bench.cases import GAZEBO_CAMERA, LABELS, THESIS_METHODS
+from visuomotor.camera.pinhole import project_points
+from visuomotor.servo import Measurement
+from visuomotor.sim.loop import Simulation
+from visuomotor.sim.scenario import scenario_from_dict
+from visuomotor.vision import estimate_pose
+
+
+def _timeit(fn: Any, repeat: int) -> dict[str, float]:
+    fn()
+    samples = np.empty(repeat)
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        samples[i] = time.perf_counter() - t0
+    us = samples * 1e6
+    return {"median_us": float(np.median(us)), "mean_us": float(np.mean(us)), "p95_us": float(np.percentile(us, 95))}
+
+
+def control_step_timings(repeat: int = 2000) -> dict[str, Any]:
+    """Per law: time of ``Servo.compute`` + ``EyeInHandController.command`` (FK, Jacobian, DLS, null space,
+    limits) on the Panda at a typical measurement; plus the pose-estimation (tracking) time."""
+    out: dict[str, Any] = {}
+    for label in THESIS_METHODS + ["ibvs_mean", "partitioned", "hdvs_as_coded"]:
+        method, interaction = LABELS[label]
+        sc = scenario_from_dict({
+            "camera": GAZEBO_CAMERA, "target": {"tag_size": 0.12}, "robot": {"name": "panda"},
+            "initial": {"cMo": [0.05, -0.03, 0.7, 0.2, -0.15, 0.6]}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
+            "method": method, "interaction": interaction,
+        })
+        sim = Simulation(sc)
+        s, Z = project_points(sim.cMo0, sim.points)
+        m = Measurement(s, sim.s_star, Z, sim.Z_star, sim.cMo0, sim.cdMo_est, sim.points)
+        q = sim.q0
+        servo, ctrl = sim.servo, sim.controller
+        assert ctrl is not None
+
+        def law_only() -> None:
+            servo.compute(m)
+
+        def step() -> None:
+            ctrl.command(q, servo.compute(m).twist, sc.dt)
+
+        out[label] = {"law": _timeit(law_only, repeat), "law_plus_robot": _timeit(step, repeat)}
+    sim = Simulation(scenario_from_dict({
+        "camera": GAZEBO_CAMERA, "target": {"tag_size": 0.12},
+        "initial": {"cMo": [0.05, -0.03, 0.7, 0.2, -0.15, 0.6]}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
+    }))
+    s, _ = project_points(sim.cMo0, sim.points)
+    prev = sim.cMo0 @ np.diag([1.0, 1.0, 1.0, 1.0])
+    out["pose_estimation_tracking"] = _timeit(lambda: estimate_pose(s, sim.points, previous=prev), repeat)
+    out["pose_estimation_cold"] = _timeit(lambda: estimate_pose(s, sim.points), repeat // 4)
+    return out
+
+
+def simulator_throughput(steps: int = 3000) -> dict[str, Any]:
+    """Closed-loop steps per second (everything: projection, noise, pose estimation, law, integration)."""
+    out: dict[str, Any] = {}
+    for robot in (None, "panda"):
+        for label in ("ibvs_current", "hdvs"):
+            for pose_est in ("pnp", "true"):
+                method, interaction = LABELS[label]
+                data = {
+                    "camera": GAZEBO_CAMERA, "target": {"tag_size": 0.12}, "robot": robot,
+                    "initial": {"cMo": [0.05, -0.03, 0.7, 0.2, -0.15, 0.6]},
+                    "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]}, "method": method, "interaction": interaction,
+                    "max_iterations": steps, "stop": {"error_sq_below": 1e-30}, "noise": {"pixel_std": 0.5},
+                    "pose_estimation": pose_est, "dt": 0.005,
+                }
+                sim = Simulation(scenario_from_dict(data))
+                t0 = time.perf_counter()
+                res = sim.run()
+                wall = time.perf_counter() - t0
+                n = res.summary["iterations"] + 1
+                key = f"{'free_camera' if robot is None else robot}/{label}/pose_{pose_est}"
+                out[key] = {"steps": n, "steps_per_s": n / wall, "status": res.summary["status"]}
+    return out

@@ -1,0 +1,181 @@
+"""``visuomotor bench servo``: run the chapter-2 suites in parallel with checkpoints, then write the report.
+
+Each finished run is appended to ``DIR/partial.jsonl`` at once, so an interrupted benchmark resumes where it
+stopped (``--no-resume`` starts over). Traces of the runs the figures need go to ``DIR/traces/*.npz``.
+The final ``DIR/results.json`` (records, per scenario × method summaries with Wilson 95 % intervals, timings)
+and the reports are written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from visuomotor.bench.cases import SUITES, Case
+from visuomotor.bench.stats import describe, wilson_interval
+from visuomotor.io import write_json_atomic
+
+RECORD_KEYS = [
+    "status", "success", "converged", "iterations", "final_error", "final_pixel_error", "final_position_error_m",
+    "final_orientation_error_deg", "rmse_image", "rmse_image_px", "feature_error_range", "rmse_position_m",
+    "rmse_orientation_deg", "camera_path_m", "max_retreat_m", "min_depth_m", "manipulability_mean",
+    "manipulability_min", "manipulability_max", "null_space_leakage_max", "fov_fraction", "joint_limit_violations",
+    "clamped_steps", "velocity_scaled_steps", "lost_steps", "guard_flipped", "step_time_us", "time_s",
+]
+
+
+def _run_case(case: Case) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import scenario_from_dict
+
+    record: dict[str, Any] = {"id": case.id, "suite": case.suite, "scenario": case.group, "method": case.label,
+                              "seed": case.seed, **case.tags}
+    try:
+        res = simulate(scenario_from_dict(case.scenario))
+    except ValueError as exc:  # an invalid case is a bug in the suite: keep it visible in the results
+        record.update({"status": "invalid", "success": False, "error_message": str(exc)})
+        return record, None
+    record.update({k: res.summary.get(k) for k in RECORD_KEYS})
+    trace = None
+    if case.keep_trace:
+        trace = {
+            "error": res.error.astype(np.float32),
+            "pixels": res.pixels.astype(np.float32),
+            "desired_pixels": res.desired_pixels,
+            "camera_position": res.wMc[:, :3, 3].astype(np.float32),
+            "depth": res.cMo[:, 2, 3].astype(np.float32),
+        }
+        if res.manipulability is not None:
+            trace["manipulability"] = res.manipulability.astype(np.float32)
+    return record, trace
+
+
+def _save_trace(out: Path, case_id: str, trace: dict[str, np.ndarray]) -> None:
+    path = out / "traces" / (case_id.replace("/", "__") + ".npz")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **trace)
+    os.replace(tmp, path)
+
+
+def load_trace(out: Path, case_id: str) -> dict[str, np.ndarray] | None:
+    path = out / "traces" / (case_id.replace("/", "__") + ".npz")
+    if not path.is_file():
+        return None
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}
+
+
+def summarize_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per suite × scenario × method: success rate with Wilson 95 % CI and metric statistics."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r["suite"], r["scenario"], r["method"]), []).append(r)
+    rows = []
+    for (suite, scen, method), rs in sorted(groups.items()):
+        k = sum(bool(r.get("success")) for r in rs)
+        lo, hi = wilson_interval(k, len(rs))
+        ok = [r for r in rs if r.get("success")]
+        row: dict[str, Any] = {
+            "suite": suite, "scenario": scen, "method": method, "n": len(rs), "successes": k,
+            "success_rate": k / len(rs), "success_ci95": [lo, hi],
+            "statuses": {s: sum(r.get("status") == s for r in rs) for s in sorted({str(r.get("status")) for r in rs})},
+        }
+        for key in ("iterations", "rmse_image", "rmse_position_m", "rmse_orientation_deg", "camera_path_m",
+                    "max_retreat_m", "manipulability_mean", "manipulability_min", "final_position_error_m",
+                    "final_orientation_error_deg", "fov_fraction", "step_time_us"):
+            row[key] = describe(r.get(key) for r in (ok if key.startswith("final") or key == "iterations" else rs))
+        lows = [r["feature_error_range"][0] for r in rs if r.get("feature_error_range") and r["feature_error_range"][0] is not None]
+        highs = [r["feature_error_range"][1] for r in rs if r.get("feature_error_range") and r["feature_error_range"][1] is not None]
+        row["feature_error_range"] = [float(np.mean(lows)) if lows else None, float(np.mean(highs)) if highs else None]
+        row["joint_limit_violations"] = int(sum(r.get("joint_limit_violations") or 0 for r in rs))
+        rows.append(row)
+    return rows
+
+
+def run_servo_bench(
+    out: Path, quick: bool = False, workers: int | None = None, resume: bool = True,
+    suites: list[str] | None = None, progress: bool = True,
+) -> Path:
+    """Run the benchmark into ``out``; returns the path of ``report.html``."""
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    chosen = suites or [*SUITES, "perf"]
+    unknown = [s for s in chosen if s not in SUITES and s != "perf"]
+    if unknown:
+        raise ValueError(f"unknown suite(s) {unknown}; accepted: {[*SUITES, 'perf']}")
+    cases = [c for name in chosen if name in SUITES for c in SUITES[name](quick)]
+    partial = out / "partial.jsonl"
+    config = {"quick": quick, "suites": chosen}
+    done: dict[str, dict[str, Any]] = {}
+    if resume and partial.is_file() and (out / "config.json").is_file():
+        if json.loads((out / "config.json").read_text()) == config:
+            for line in partial.read_text().splitlines():
+                try:
+                    r = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a torn last line from an interruption
+                done[r["id"]] = r
+        # rewrite without a torn last line so that appended records start on a fresh line
+        tmp = partial.with_suffix(".jsonl.tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in done.values()))
+        os.replace(tmp, partial)
+    else:
+        partial.unlink(missing_ok=True)
+    write_json_atomic(out / "config.json", config)
+    todo = [c for c in cases if c.id not in done]
+    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    t0 = time.time()
+    if todo:
+        bar = tqdm(total=len(cases), initial=len(cases) - len(todo), desc="bench servo", disable=not progress,
+                   unit="run", smoothing=0.05)
+        with open(partial, "a") as fp:
+            if n_workers == 1:
+                results: Iterable[tuple[dict[str, Any], Any]] = map(_run_case, todo)
+                pool = None
+            else:
+                pool = get_context("spawn").Pool(n_workers)
+                results = pool.imap_unordered(_run_case, todo, chunksize=4)
+            try:
+                for record, trace in results:
+                    if trace is not None:
+                        _save_trace(out, record["id"], trace)
+                    fp.write(json.dumps(record) + "\n")
+                    fp.flush()
+                    done[record["id"]] = record
+                    bar.update(1)
+            finally:
+                if pool is not None:
+                    pool.close()
+                    pool.join()
+        bar.close()
+    records = [done[c.id] for c in cases if c.id in done]
+    perf: dict[str, Any] = {}
+    if "perf" in chosen:
+        from visuomotor.bench.perf import control_step_timings, simulator_throughput
+
+        if progress:
+            print("timing control steps and simulator throughput (single process)…", flush=True)
+        perf = {"control_step": control_step_timings(500 if quick else 2000),
+                "simulator": simulator_throughput(1000 if quick else 3000)}
+    results = {
+        "config": config,
+        "machine": {"python": platform.python_version(), "platform": platform.platform(),
+                    "cpu_count": os.cpu_count(), "numpy": np.__version__},
+        "wall_time_s": time.time() - t0,
+        "records": records,
+        "summary": summarize_records(records),
+        "performance": perf,
+    }
+    write_json_atomic(out / "results.json", results)
+    from visuomotor.bench.report import write_report
+
+    return write_report(out, results, cases)

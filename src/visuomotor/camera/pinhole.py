@@ -1,0 +1,189 @@
+r"""Pinhole camera model: intrinsics, distortion, pixel ↔ normalized coordinates, projection.
+
+Normalized (metric image-plane) coordinates are ``x = X/Z, y = Y/Z`` for a point ``(X, Y, Z)`` in the camera
+frame (z along the optical axis, x right, y down). Without distortion ``u = u0 + px·x`` and ``v = v0 + py·y``.
+
+Two distortion models:
+
+* ``"visp"`` (thesis §7.1, eqs. 7.3–7.6, ViSP ``vpCameraParameters`` with distortion):
+  metres → pixels ``u = u0 + px·x·(1 + kud·r²)``, ``r² = x² + y²``;
+  pixels → metres ``x = (u − u0)(1 + kdu·r_p²)/px``, ``r_p² = ((u−u0)/px)² + ((v−v0)/py)²``.
+  ``kud`` and ``kdu`` are two separately calibrated, approximately inverse coefficients (as in ViSP).
+* ``"opencv"`` (Brown–Conrady, ``cv2.projectPoints``): radial ``k1, k2, k3`` and tangential ``p1, p2``;
+  pixels → metres inverts the model by fixed-point iteration like ``cv2.undistortPoints``.
+
+A controller never sees the true camera: it converts measured pixels with a *believed* camera, which
+:meth:`PinholeCamera.miscalibrated` produces for robustness studies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Distortion:
+    """Lens distortion coefficients. ``model="none"`` ignores every coefficient."""
+
+    model: Literal["none", "visp", "opencv"] = "none"
+    kud: float = 0.0
+    kdu: float = 0.0
+    k1: float = 0.0
+    k2: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    k3: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.model not in ("none", "visp", "opencv"):
+            raise ValueError(f"distortion.model must be one of 'none', 'visp', 'opencv', got {self.model!r}")
+        for name in ("kud", "kdu", "k1", "k2", "p1", "p2", "k3"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or abs(value) > 10.0:
+                raise ValueError(f"distortion.{name} must be finite and within [-10, 10], got {value}")
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    """Intrinsics in pixels: ``px, py`` (focal length / pixel size), principal point ``(u0, v0)``, image size."""
+
+    px: float
+    py: float
+    u0: float
+    v0: float
+    width: int = 640
+    height: int = 480
+    distortion: Distortion = field(default_factory=Distortion)
+
+    def __post_init__(self) -> None:
+        for name in ("px", "py"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or not 1.0 <= value <= 1e5:
+                raise ValueError(f"camera.{name} must be within [1, 1e5] pixels, got {value}")
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if int(value) != value or not 1 <= value <= 100_000:
+                raise ValueError(f"camera.{name} must be an integer within [1, 100000], got {value}")
+        for name, limit in (("u0", self.width), ("v0", self.height)):
+            value = getattr(self, name)
+            if not np.isfinite(value) or not -limit <= value <= 2 * limit:
+                raise ValueError(f"camera.{name} must be within [-{limit}, {2 * limit}] pixels, got {value}")
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def from_fov(cls, width: int = 640, height: int = 480, hfov_deg: float = 60.0) -> "PinholeCamera":
+        """Ideal square-pixel camera with the given horizontal field of view (Gazebo-style)."""
+        if not 1.0 <= hfov_deg <= 179.0:
+            raise ValueError(f"hfov_deg must be within [1, 179], got {hfov_deg}")
+        f = (width / 2.0) / np.tan(np.deg2rad(hfov_deg) / 2.0)
+        return cls(px=f, py=f, u0=width / 2.0, v0=height / 2.0, width=width, height=height)
+
+    def miscalibrated(
+        self, fraction: float, signs: ArrayLike = (-1.0, -1.0, 1.0, 1.0)
+    ) -> "PinholeCamera":
+        """The camera a controller would believe after a calibration error of ``fraction`` (e.g. 0.2 = 20 %).
+
+        Each of ``(px, py, u0, v0)`` is multiplied by ``1 + sᵢ·fraction`` with ``sᵢ`` from ``signs`` (each in
+        [−1, 1]; the default makes the focal lengths 20 % short and shifts the principal point by 20 %).
+        """
+        if not np.isfinite(fraction) or not 0.0 <= fraction <= 0.9:
+            raise ValueError(f"miscalibration fraction must be within [0, 0.9], got {fraction}")
+        s = np.asarray(signs, dtype=float)
+        if s.shape != (4,) or np.any(np.abs(s) > 1.0):
+            raise ValueError(f"miscalibration signs must be 4 values in [-1, 1], got {signs}")
+        k = 1.0 + s * fraction
+        return replace(self, px=self.px * k[0], py=self.py * k[1], u0=self.u0 * k[2], v0=self.v0 * k[3])
+
+    @property
+    def K(self) -> FloatArray:
+        """3×3 intrinsic matrix."""
+        return np.array([[self.px, 0.0, self.u0], [0.0, self.py, self.v0], [0.0, 0.0, 1.0]])
+
+    # ----------------------------------------------------------------- conversions
+    def normalized_to_pixel(self, xy: ArrayLike) -> FloatArray:
+        """Normalized coordinates ``(N, 2)`` → pixels ``(N, 2)`` (applies distortion)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        x, y = xy[:, 0], xy[:, 1]
+        d = self.distortion
+        if d.model == "visp":
+            g = 1.0 + d.kud * (x * x + y * y)
+            x, y = x * g, y * g
+        elif d.model == "opencv":
+            x, y = _opencv_distort(x, y, d)
+        return np.stack([self.u0 + self.px * x, self.v0 + self.py * y], axis=1)
+
+    def pixel_to_normalized(self, uv: ArrayLike) -> FloatArray:
+        """Pixels ``(N, 2)`` → normalized coordinates ``(N, 2)`` (removes distortion)."""
+        uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+        xd = (uv[:, 0] - self.u0) / self.px
+        yd = (uv[:, 1] - self.v0) / self.py
+        d = self.distortion
+        if d.model == "visp":
+            g = 1.0 + d.kdu * (xd * xd + yd * yd)
+            return np.stack([xd * g, yd * g], axis=1)
+        if d.model == "opencv":
+            return np.stack(_opencv_undistort(xd, yd, d), axis=1)
+        return np.stack([xd, yd], axis=1)
+
+    def project(self, points_c: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Project camera-frame points ``(N, 3)`` → ``(pixels (N, 2), depth Z (N,))``.
+
+        Points with ``Z ≤ 0`` (behind the camera) get NaN pixels; callers treat them as not visible.
+        """
+        P = np.asarray(points_c, dtype=float).reshape(-1, 3)
+        Z = P[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xy = P[:, :2] / Z[:, None]
+        xy[Z <= 0] = np.nan
+        return self.normalized_to_pixel(xy), Z
+
+    def in_image(self, uv: ArrayLike, margin: float = 0.0) -> NDArray[np.bool_]:
+        """Which pixels lie inside the image with at least ``margin`` pixels to the border (NaN → False)."""
+        uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+        with np.errstate(invalid="ignore"):
+            return (
+                (uv[:, 0] >= margin)
+                & (uv[:, 0] <= self.width - 1 - margin)
+                & (uv[:, 1] >= margin)
+                & (uv[:, 1] <= self.height - 1 - margin)
+            )
+
+
+def project_points(cMo: ArrayLike, points_o: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Object-frame points ``(N, 3)`` seen from pose ``cMo`` → ``(normalized xy (N, 2), depth Z (N,))``."""
+    T = np.asarray(cMo, dtype=float)
+    P = np.asarray(points_o, dtype=float) @ T[:3, :3].T + T[:3, 3]
+    Z = P[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return P[:, :2] / Z[:, None], Z
+
+
+def _opencv_distort(x: FloatArray, y: FloatArray, d: Distortion) -> tuple[FloatArray, FloatArray]:
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3))
+    xd = x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y
+    return xd, yd
+
+
+def _opencv_undistort(
+    xd: FloatArray, yd: FloatArray, d: Distortion, iterations: int = 50, tol: float = 1e-12
+) -> tuple[FloatArray, FloatArray]:
+    """Fixed-point inversion of the Brown–Conrady model (as ``cv2.undistortPoints``, but run to tolerance)."""
+    x, y = xd.copy(), yd.copy()
+    for _ in range(iterations):
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3))
+        dx = 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x)
+        dy = d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y
+        x_new, y_new = (xd - dx) / radial, (yd - dy) / radial
+        if np.all(np.abs(x_new - x) < tol) and np.all(np.abs(y_new - y) < tol):
+            return x_new, y_new
+        x, y = x_new, y_new
+    return x, y

@@ -1,0 +1,129 @@
+"""Command-line interface: ``visuomotor servo`` (one run) and ``visuomotor bench servo`` (the ch. 2 suite)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+EXAMPLE_SCENARIO = """\
+# visuomotor servo scenario (poses: tx ty tz θux θuy θuz in m / rad, θu rotation vector as ViSP)
+name: example_roll90
+camera: {px: 800, py: 800, u0: 320, v0: 240, width: 640, height: 480}   # the true camera
+miscalibration: {fraction: 0.2}        # or believed_camera: {px: 640, ...}; omit both for a calibrated run
+target: {tag_size: 0.2}                # or points: [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]
+robot: null                            # null = free-flying camera; or panda | iiwa | ur10e, or {name: panda, q0: [...], eMc: [...]}
+initial: {cMo: [0.05, -0.03, 1.0, 0.0, 0.0, 1.5708]}
+desired: {cdMo: [0, 0, 0.8, 0, 0, 0]}  # mode: teach (default) | model
+method: hdvs                           # ibvs | pbvs | hvs | hdvs | partitioned | hdvs_as_coded | hdvs_as_coded_dhvs
+interaction: current                   # current | desired | mean
+gain: {at_zero: 4, at_infinity: 0.4, slope_at_zero: 30}   # or a number for a constant gain
+gain_norm: inf_of_Lpinv_e              # inf_of_Lpinv_e (ViSP) | l2_e (thesis reading) | inf_e
+dt: 0.025
+saturation: {linear: 1.0, angular: 1.5708}
+stop: {error_sq_below: 1.0e-4}
+max_iterations: 2000
+noise: {pixel_std: 0.5}
+seed: 0
+"""
+
+
+def _cmd_servo(args: argparse.Namespace) -> int:
+    from visuomotor.io import write_json_atomic
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import ScenarioError, load_scenario, scenario_from_dict
+
+    if args.example:
+        sys.stdout.write(EXAMPLE_SCENARIO)
+        return 0
+    if args.scenario is None:
+        print("error: --scenario FILE is required (or --example to print one)", file=sys.stderr)
+        return 2
+    try:
+        sc = load_scenario(args.scenario)
+        if args.method is not None:
+            data = sc.model_dump()
+            data["method"] = args.method
+            sc = scenario_from_dict(data)
+        if args.render:
+            raise ScenarioError("--render needs the MuJoCo perception loop, which is not part of this release yet")
+        result = simulate(sc)
+    except (ScenarioError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    write_json_atomic(out / "run.json", result.to_dict())
+    if not args.no_plots:
+        from visuomotor.sim.plots import plot_run
+
+        plot_run(result, out)
+    s = result.summary
+    print(
+        f"{s['method']}: {s['status']} after {s['iterations']} iterations, final Σe² = {s['final_error']:.3g}, "
+        f"final pose error {1000 * s['final_position_error_m']:.2f} mm / {s['final_orientation_error_deg']:.3f}°"
+    )
+    print(f"wrote {out / 'run.json'}")
+    return 0 if s["success"] else 1
+
+
+def _cmd_bench_servo(args: argparse.Namespace) -> int:
+    from visuomotor.bench.servo import run_servo_bench
+
+    report = run_servo_bench(
+        Path(args.out), quick=args.quick, workers=args.workers, resume=not args.no_resume,
+        suites=args.suites, progress=not args.no_progress,
+    )
+    print(f"report: {report}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="visuomotor", description="Vision-guided robot manipulation toolkit.")
+    p.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = p.add_subparsers(dest="command")
+
+    ps = sub.add_parser("servo", help="run one visual-servoing scenario", description=(
+        "Run one closed-loop visual-servoing scenario from a YAML/JSON file; writes DIR/run.json and plots. "
+        "Exit code 0 if the run succeeded, 1 if it did not converge, 2 on bad input."))
+    ps.add_argument("--scenario", type=Path, help="scenario file (YAML or JSON); see --example")
+    ps.add_argument("--method", help="override the scenario's method (ibvs, pbvs, hvs, hdvs, partitioned, ...)")
+    ps.add_argument("--out", default="out/servo", help="output folder (default: out/servo)")
+    ps.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ps.add_argument("--render", action="store_true", help="rendered (MuJoCo) perception loop (not available yet)")
+    ps.add_argument("--example", action="store_true", help="print an example scenario file and exit")
+    ps.set_defaults(func=_cmd_servo)
+
+    pb = sub.add_parser("bench", help="benchmarks", description="Benchmarks that write JSON + HTML/Markdown reports.")
+    bsub = pb.add_subparsers(dest="bench")
+    pbs = bsub.add_parser("servo", help="the chapter-2 visual-servoing benchmark", description=(
+        "Classic cases, thesis cases 1-3, a randomized robustness suite and timings; writes DIR/results.json, "
+        "DIR/report.md and DIR/report.html with figures. Interrupted runs resume from DIR/partial.jsonl."))
+    pbs.add_argument("--out", default="out/bench_servo", help="output folder (default: out/bench_servo)")
+    pbs.add_argument("--quick", action="store_true", help="small configuration (minutes instead of tens of minutes)")
+    pbs.add_argument("--workers", type=int, default=None, help="worker processes (default: number of cores)")
+    pbs.add_argument("--suites", nargs="*", default=None,
+                     help="subset of suites: classic case1 case2 case3 random perf (default: all)")
+    pbs.add_argument("--no-resume", action="store_true", help="ignore DIR/partial.jsonl and start over")
+    pbs.add_argument("--no-progress", action="store_true", help="no progress bar")
+    pbs.set_defaults(func=_cmd_bench_servo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from visuomotor import __version__
+
+        print(__version__)
+        return 0
+    if not hasattr(args, "func"):
+        if args.command == "bench":
+            parser.parse_args(["bench", "--help"])
+        parser.print_help()
+        return 2
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

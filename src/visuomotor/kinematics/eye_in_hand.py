@@ -1,0 +1,90 @@
+r"""Eye-in-hand camera twist → joint velocities (thesis §2.3.2, eqs. 2.21–2.26, errata A5/A6).
+
+.. math::
+    \dot q = J_e^{†λ}\,{}^eV_c\,v_c + P\,k_0 \Big(\frac{∂w}{∂q}\Big)^{\!\top},\qquad
+    w(q) = \sqrt{\det(J J^\top)}
+
+* ``ᵉV_c = twist_transform(eMc)`` (eq. 2.22) maps the camera twist to the flange frame, where ``J_e`` (ViSP
+  ``eJe``) expresses the flange twist;
+* ``J_e^{†λ}`` is a damped inverse (:mod:`visuomotor.kinematics.dls`);
+* ``P`` is the exact projector ``I − J⁺J`` by default, or the thesis' leaky ``I − J^{†λ}J``; the leakage
+  ``‖J P q̇₀‖`` is reported each step;
+* the result is scaled into the joint velocity limits and clamped so one step never crosses a position limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visuomotor.kinematics.dls import DampingMode, damped_pinv
+from visuomotor.kinematics.limits import enforce_joint_limits, scale_joint_velocity
+from visuomotor.kinematics.nullspace import dls_projector, exact_projector, leakage
+from visuomotor.spatial import twist_transform
+
+FloatArray = NDArray[np.float64]
+
+
+class _Kin(Protocol):
+    wMf: FloatArray
+    J_world: FloatArray
+    J_flange: FloatArray
+
+
+class _Chain(Protocol):
+    q_min: FloatArray
+    q_max: FloatArray
+    qd_max: FloatArray
+
+    def kinematics(self, q: FloatArray) -> _Kin: ...
+
+
+@dataclass
+class JointCommand:
+    """One joint-velocity command and its diagnostics."""
+
+    qd: FloatArray  # (n,) rad/s, within limits
+    manipulability: float
+    leakage: float  # ‖J P q̇0‖ of the secondary task (m/s and rad/s mixed, as a 6-vector norm)
+    velocity_scale: float  # ≥ 1 if q̇ was scaled into the velocity limits
+    clamped: NDArray[np.bool_]  # joints clamped by the position limits this step
+    wMf: FloatArray  # flange pose at q (before the step)
+
+
+@dataclass
+class EyeInHandController:
+    """Maps a camera twist to joint velocities for a camera rigidly mounted on the flange (``eMc``)."""
+
+    robot: _Chain
+    eMc: FloatArray
+    damping: float = 0.1
+    damping_mode: DampingMode = "absolute_squared"
+    null_space_gain: float = 0.0  # k0 of eq. 2.25; 0 disables the manipulability task
+    projector: Literal["exact", "dls"] = "exact"
+    joint_limit_margin: float = 0.01
+
+    def __post_init__(self) -> None:
+        self.eVc = twist_transform(self.eMc)
+
+    def command(self, q: FloatArray, v_c: FloatArray, dt: float) -> JointCommand:
+        """Joint velocities (rad/s) realising camera twist ``v_c`` (camera frame) from configuration ``q``."""
+        from visuomotor.robots.serial import manipulability_from_jacobian, manipulability_gradient_from_jacobian
+
+        ks = self.robot.kinematics(q)
+        J_e = ks.J_flange
+        qd = damped_pinv(J_e, self.damping, self.damping_mode) @ (self.eVc @ v_c)
+        w = manipulability_from_jacobian(ks.J_world)
+        leak = 0.0
+        if self.null_space_gain > 0.0:
+            qd0 = self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
+            P = exact_projector(J_e) if self.projector == "exact" else dls_projector(J_e, self.damping)
+            qd = qd + P @ qd0
+            leak = leakage(J_e, P, qd0)
+        qd, scale = scale_joint_velocity(qd, self.robot.qd_max)
+        qd, clamped = enforce_joint_limits(
+            q, qd, dt, self.robot.q_min, self.robot.q_max, self.joint_limit_margin
+        )
+        return JointCommand(qd=qd, manipulability=w, leakage=leak, velocity_scale=scale, clamped=clamped, wMf=ks.wMf)

@@ -1,0 +1,319 @@
+r"""Closed-loop kinematic visual-servoing simulator (deterministic, seedable, no rendering).
+
+Each iteration ``k`` (time ``t = k·dt``):
+
+1. the true camera pose ``wMc`` (free-flying camera state, or ``fk(q)·eMc`` on a robot) and target ``wMo(t)``
+   give the true ``cMo``; the target points are projected with the **true** camera (with distortion) and
+   Gaussian pixel noise is added;
+2. if a point is behind the camera or outside the image the features are *lost*: the twist is zero that step
+   (``max_lost_steps`` consecutive losses end the run);
+3. the controller converts pixels with its **believed** camera, estimates ``cMo`` from the (believed) tag
+   model by homography + Gauss–Newton (so calibration and tag-size errors become pose errors), and checks the
+   stop rule ``Σ(s − s*)² < threshold`` on what it sees; the iteration count is the number of control updates
+   applied before the rule first holds;
+4. the law gives a camera twist (gain, continuous start, saturation); a free camera integrates it by the
+   exponential map, ``wMc ← wMc·exp(v·dt)`` (ViSP ``vpSimulatorCamera``); a robot turns it into joint
+   velocities (DLS, null space, velocity and position limits) and integrates ``q ← q + q̇·dt``.
+
+The goal comes from a *teach image* (``desired.mode = "teach"``, default: the true camera at ``c*Mo`` takes the
+desired image; every law derives ``s*`` and the desired pose from it with the believed calibration) or from
+the *model* (``"model"``: ``s*`` is the believed model projected at ``c*Mo``, the desired pose is ``c*Mo``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visuomotor.camera import Distortion, PinholeCamera
+from visuomotor.camera.pinhole import project_points
+from visuomotor.kinematics.eye_in_hand import EyeInHandController
+from visuomotor.servo import AdaptiveGain, ConstantGain, FeaturesUnavailable, Measurement, Servo, make_law
+from visuomotor.servo.guard import choose_goal
+from visuomotor.sim.scenario import CameraConfig, Scenario
+from visuomotor.sim.target import SecondArmTarget, TargetMotion, TrajectoryTarget
+from visuomotor.spatial import exp_map, inverse, pose_from_vector, pose_to_vector, thetau_from_rotation
+from visuomotor.vision import PoseEstimationError, estimate_pose
+
+FloatArray = NDArray[np.float64]
+
+#: minimum depth (m) of any target point before the run counts as a crash into the target
+MIN_DEPTH = 0.01
+
+
+def camera_from_config(c: CameraConfig) -> PinholeCamera:
+    d = c.distortion
+    return PinholeCamera(
+        px=c.px, py=c.py, u0=c.u0, v0=c.v0, width=c.width, height=c.height,
+        distortion=Distortion(model=d.model, kud=d.kud, kdu=d.kdu, k1=d.k1, k2=d.k2, p1=d.p1, p2=d.p2, k3=d.k3),
+    )
+
+
+@dataclass
+class RunResult:
+    """Per-iteration records (arrays of length ``iterations + 1``) and the run summary."""
+
+    scenario: Scenario
+    summary: dict[str, Any]
+    error: FloatArray  # (T, 2N) controller-visible feature error s − s*
+    error_sq: FloatArray  # (T,) Σ e²
+    twist: FloatArray  # (T, 6) commanded camera twist (0 on the last record)
+    wMc: FloatArray  # (T, 4, 4) true camera pose
+    cMo: FloatArray  # (T, 4, 4) true target pose in the camera frame
+    pixels: FloatArray  # (T, N, 2) measured pixels (with noise)
+    desired_pixels: FloatArray  # (N, 2) teach-image pixels (true camera at c*Mo)
+    visible: NDArray[np.bool_]  # (T,)
+    q: FloatArray | None = None  # (T, n) joints
+    qd: FloatArray | None = None  # (T, n)
+    manipulability: FloatArray | None = None  # (T,)
+    leakage: FloatArray | None = None  # (T,)
+    step_time_us: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (the ``run.json`` schema)."""
+        out: dict[str, Any] = {
+            "scenario": self.scenario.model_dump(mode="json"),
+            "summary": self.summary,
+            "iterations": {
+                "error": self.error,
+                "error_sq": self.error_sq,
+                "twist": self.twist,
+                "camera_pose_wMc": np.array([pose_to_vector(T) for T in self.wMc]),
+                "target_pose_cMo": np.array([pose_to_vector(T) for T in self.cMo]),
+                "pixels": self.pixels,
+                "visible": self.visible,
+                "step_time_us": self.step_time_us,
+            },
+            "desired_pixels": self.desired_pixels,
+        }
+        if self.q is not None:
+            out["iterations"].update(
+                {"joints": self.q, "joint_velocities": self.qd, "manipulability": self.manipulability,
+                 "null_space_leakage": self.leakage}
+            )
+        return out
+
+
+class Simulation:
+    """One scenario, ready to run. Building it validates everything; :meth:`run` is deterministic per seed."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.sc = sc = scenario
+        self.camera = camera_from_config(sc.camera)
+        if sc.believed_camera is not None:
+            self.believed = camera_from_config(sc.believed_camera)
+        elif sc.miscalibration is not None:
+            self.believed = self.camera.miscalibrated(sc.miscalibration.fraction, sc.miscalibration.signs)
+        else:
+            self.believed = self.camera
+        self.points = sc.target.model_points()
+        self.points_believed = self.points * sc.depth_scale
+        law = make_law(sc.method, interaction=sc.interaction, **({"solve": sc.hdvs_solve} if sc.method == "hdvs" else {}))
+        if isinstance(sc.gain, float):
+            gain: ConstantGain | AdaptiveGain = ConstantGain(sc.gain)
+        else:
+            gain = AdaptiveGain(sc.gain.at_zero, sc.gain.at_infinity, sc.gain.slope_at_zero)
+        sat = sc.saturation
+        self.servo = Servo(
+            law, gain, sc.gain_norm, sc.continuous_start,
+            max_linear=None if sat is None else sat.linear, max_angular=None if sat is None else sat.angular,
+        )
+        self.cMo0 = pose_from_vector(sc.initial.cMo)
+        self.cdMo = pose_from_vector(sc.desired.cdMo)
+        self.robot = None
+        self.controller = None
+        if sc.robot is not None:
+            from visuomotor.robots import get_robot
+
+            self.robot = get_robot(sc.robot.name)
+            self.q0 = self.robot.validate_q(sc.robot.q0 if sc.robot.q0 is not None else self.robot.q_home, "robot.q0")
+            self.robot.check_within_limits(self.q0)
+            self.eMc = pose_from_vector(sc.robot.eMc)
+            self.controller = EyeInHandController(
+                self.robot, self.eMc, damping=sc.robot.dls.damping, damping_mode=sc.robot.dls.mode,
+                null_space_gain=sc.robot.null_space.gain if sc.robot.null_space.enabled else 0.0,
+                projector=sc.robot.null_space.projector, joint_limit_margin=sc.robot.joint_limit_margin,
+            )
+            wMc0 = self.robot.fk(self.q0) @ self.eMc
+        else:
+            wMc0 = np.eye(4)
+        self.wMc0 = wMc0
+        self.target = self._make_target(wMc0 @ self.cMo0)
+        self._goal()
+
+    def _make_target(self, wMo0: FloatArray) -> TargetMotion:
+        m = self.sc.target.motion
+        if m.type == "trajectory":
+            return TrajectoryTarget(wMo0, np.asarray(m.amplitude), m.frequency, np.asarray(m.phase))
+        if m.type == "second_arm":
+            from visuomotor.robots import get_robot
+
+            arm = get_robot(m.robot)
+            q0 = arm.validate_q(m.q0 if m.q0 is not None else arm.q_home, "target.motion.q0")
+            amp = arm.validate_q(m.amplitude if m.amplitude is not None else np.full(arm.n, 0.2), "target.motion.amplitude")
+            return SecondArmTarget(wMo0, arm, q0, amp, m.frequency)
+        return TargetMotion(wMo0)
+
+    def _goal(self) -> None:
+        """Desired features ``s*`` (believed normalized), desired pose and depths, teach pixels."""
+        uv_star, Z_true = self.camera.project(self.points @ self.cdMo[:3, :3].T + self.cdMo[:3, 3])
+        if np.any(Z_true <= MIN_DEPTH):
+            raise ValueError("desired.cdMo puts target points behind the camera (Z ≤ 0.01 m)")
+        if not np.all(self.camera.in_image(uv_star)):
+            raise ValueError("desired.cdMo puts target points outside the image of the true camera")
+        self.desired_pixels = uv_star
+        if self.sc.desired.mode == "teach":
+            s_star = self.believed.pixel_to_normalized(uv_star)
+            cdMo_est = estimate_pose(s_star, self.points_believed)
+        else:
+            cdMo_est = self.cdMo
+            s_star, _ = project_points(cdMo_est, self.points_believed)
+        self.s_star = s_star
+        self.cdMo_est = cdMo_est
+        self.Z_star = (self.points_believed @ cdMo_est[:3, :3].T + cdMo_est[:3, 3])[:, 2]
+
+    # ------------------------------------------------------------------------------------------ run
+    def run(self) -> RunResult:
+        sc = self.sc
+        rng = np.random.default_rng(sc.seed)
+        n_pts = self.points.shape[0]
+        T = sc.max_iterations + 1
+        rec_e = np.full((T, 2 * n_pts), np.nan)
+        rec_esq = np.full(T, np.nan)
+        rec_v = np.zeros((T, 6))
+        rec_wMc = np.zeros((T, 4, 4))
+        rec_cMo = np.zeros((T, 4, 4))
+        rec_px = np.full((T, n_pts, 2), np.nan)
+        rec_vis = np.zeros(T, dtype=bool)
+        rec_time = np.zeros(T)
+        robot = self.robot
+        if robot is not None:
+            rec_q = np.zeros((T, robot.n))
+            rec_qd = np.zeros((T, robot.n))
+            rec_w = np.zeros(T)
+            rec_leak = np.zeros(T)
+            q = self.q0.copy()
+        wMc = self.wMc0.copy()
+        s_star, Z_star, cdMo_est = self.s_star, self.Z_star, self.cdMo_est
+        self.servo.reset()
+        guard_done = not sc.symmetric_goal_guard
+        cMo_prev: FloatArray | None = None
+        lost_run = 0
+        lost_total = 0
+        status = "max_iterations"
+        jl_violations = 0
+        clamped_steps = 0
+        vel_scaled_steps = 0
+        guard_flipped = False
+        k = 0
+        thr = sc.stop.error_sq_below
+        noise = sc.noise.pixel_std
+        for k in range(T):
+            t = k * sc.dt
+            if robot is not None:
+                ks_wMf = robot.fk(q)
+                wMc = ks_wMf @ self.eMc
+                rec_q[k] = q
+            wMo = self.target.wMo(t)
+            cMo = inverse(wMc) @ wMo
+            rec_wMc[k] = wMc
+            rec_cMo[k] = cMo
+            Pc = self.points @ cMo[:3, :3].T + cMo[:3, 3]
+            if Pc[:, 2].min() <= MIN_DEPTH:
+                status = "crashed"
+                break
+            if np.linalg.norm(cMo[:3, 3]) > sc.max_distance:
+                status = "diverged"
+                break
+            uv, _ = self.camera.project(Pc)
+            if noise > 0.0:
+                uv = uv + rng.normal(0.0, noise, uv.shape)
+            rec_px[k] = uv
+            visible = bool(np.all(self.camera.in_image(uv)))
+            rec_vis[k] = visible
+            v = np.zeros(6)
+            t0 = time.perf_counter()
+            measurement = None
+            if visible:
+                s = self.believed.pixel_to_normalized(uv)
+                e = (s - s_star).ravel()
+                rec_e[k] = e
+                rec_esq[k] = float(e @ e)
+                if rec_esq[k] < thr and not self.target.moving:
+                    status = "converged"
+                    break
+                try:
+                    if sc.pose_estimation == "pnp":
+                        cMo_est = estimate_pose(s, self.points_believed, previous=cMo_prev)
+                    else:
+                        cMo_est = cMo.copy()
+                        cMo_est[:3, 3] *= sc.depth_scale
+                    cMo_prev = cMo_est
+                    Z = (self.points_believed @ cMo_est[:3, :3].T + cMo_est[:3, 3])[:, 2]
+                    if not guard_done:
+                        cdMo_est, perm, guard_flipped = choose_goal(cMo_est, cdMo_est, self.points_believed)
+                        s_star, Z_star = s_star[perm], Z_star[perm]
+                        self.desired_pixels = self.desired_pixels[perm]
+                        guard_done = True
+                        e = (s - s_star).ravel()
+                        rec_e[k], rec_esq[k] = e, float(e @ e)
+                    measurement = Measurement(s, s_star, Z, Z_star, cMo_est, cdMo_est, self.points_believed)
+                    v = self.servo.compute(measurement, t).twist
+                except (FeaturesUnavailable, PoseEstimationError, np.linalg.LinAlgError):
+                    measurement = None
+                    v = np.zeros(6)
+            if measurement is None:
+                lost_run += 1
+                lost_total += 1
+                if lost_run >= sc.max_lost_steps:
+                    status = "features_lost"
+                    rec_time[k] = (time.perf_counter() - t0) * 1e6
+                    break
+            else:
+                lost_run = 0
+            if robot is not None:
+                cmd = self.controller.command(q, v, sc.dt)  # type: ignore[union-attr]
+                rec_qd[k] = cmd.qd
+                rec_w[k] = cmd.manipulability
+                rec_leak[k] = cmd.leakage
+                clamped_steps += int(np.any(cmd.clamped))
+                vel_scaled_steps += int(cmd.velocity_scale > 1.0)
+                q = q + cmd.qd * sc.dt
+                if np.any(np.abs(cmd.qd) > robot.qd_max * (1 + 1e-9)) or np.any(robot.limit_violation(q) > 1e-9):
+                    jl_violations += 1
+            rec_time[k] = (time.perf_counter() - t0) * 1e6
+            rec_v[k] = v
+            if robot is None:
+                wMc = wMc @ exp_map(v, sc.dt)
+        if self.target.moving and status == "max_iterations":
+            status = "tracked"
+        last = k
+        if robot is not None:
+            rec_w[last] = robot.manipulability(q)
+            rec_q[last] = q
+        sl = slice(0, last + 1)
+        result = RunResult(
+            scenario=sc, summary={},
+            error=rec_e[sl], error_sq=rec_esq[sl], twist=rec_v[sl], wMc=rec_wMc[sl], cMo=rec_cMo[sl],
+            pixels=rec_px[sl], desired_pixels=self.desired_pixels, visible=rec_vis[sl],
+            step_time_us=rec_time[sl],
+        )
+        if robot is not None:
+            result.q, result.qd, result.manipulability, result.leakage = rec_q[sl], rec_qd[sl], rec_w[sl], rec_leak[sl]
+        from visuomotor.sim.metrics import summarize
+
+        result.summary = summarize(
+            result, self, status=status, iterations=last, lost_steps=lost_total,
+            joint_limit_violations=jl_violations, clamped_steps=clamped_steps,
+            velocity_scaled_steps=vel_scaled_steps, guard_flipped=guard_flipped,
+        )
+        return result
+
+
+def simulate(scenario: Scenario) -> RunResult:
+    """Build and run a scenario."""
+    return Simulation(scenario).run()

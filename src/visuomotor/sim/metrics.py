@@ -1,0 +1,90 @@
+r"""Run metrics (thesis Tables 2.1–2.3 and the metric protocol of ``visual_servoing.md`` §5).
+
+* ``rmse_image``: RMS over iterations and components of the controller-visible error ``s − s*`` (normalized
+  coordinates); ``rmse_image_px`` the same for the true pixel error against the teach image;
+* ``feature_error_range``: ``[min, max]`` of the error components (normalized);
+* ``rmse_position_m`` / ``rmse_orientation_deg``: RMS over iterations of the true ``‖c*t_c‖`` and of the angle of
+  ``c*Rc`` (true camera against the true desired camera pose ``wMo·(c*Mo)⁻¹``);
+* ``final_position_error_m`` / ``final_orientation_deg`` / ``final_pixel_error``: the same at the end;
+* ``camera_path_m``: length of the true camera path; ``max_retreat_m``: how far the target centre got beyond
+  both its initial and desired depth along the optical axis;
+* ``manipulability_mean`` / ``manipulability_min`` (robot runs), ``fov_fraction`` (steps with all features in
+  the image), ``joint_limit_violations`` (steps with a joint beyond a position or velocity limit; expect 0),
+  ``step_time_us`` (mean controller time per step: pose estimation + law + joint mapping).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from visuomotor.spatial import inverse, pose_from_vector, thetau_from_rotation
+
+if TYPE_CHECKING:
+    from visuomotor.sim.loop import RunResult, Simulation
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def summarize(result: "RunResult", sim: "Simulation", **extra: Any) -> dict[str, Any]:
+    """Summary dictionary of a finished run (``run.json["summary"]`` and one bench record)."""
+    sc = sim.sc
+    n = result.wMc.shape[0]
+    pos_err = np.zeros(n)
+    rot_err = np.zeros(n)
+    for k in range(n):
+        wMc = result.wMc[k]
+        wMcd = sim.target.wMo(k * sc.dt) @ inverse(sim.cdMo)
+        cdMc = inverse(wMcd) @ wMc
+        pos_err[k] = np.linalg.norm(cdMc[:3, 3])
+        rot_err[k] = np.rad2deg(np.linalg.norm(thetau_from_rotation(cdMc[:3, :3])))
+    err = result.error
+    finite = np.isfinite(err).all(axis=1)
+    pix_err = result.pixels - result.desired_pixels[None]
+    path = float(np.sum(np.linalg.norm(np.diff(result.wMc[:, :3, 3], axis=0), axis=1))) if n > 1 else 0.0
+    depth = result.cMo[:, 2, 3]
+    z_goal = float(sim.cdMo[2, 3])
+    status = extra.pop("status")
+    iterations = int(extra.pop("iterations"))
+    last_finite = np.where(finite)[0]
+    final_e = err[last_finite[-1]] if last_finite.size else np.full(err.shape[1], np.nan)
+    summary: dict[str, Any] = {
+        "method": sc.method if sc.method != "ibvs" else f"ibvs_{sc.interaction}",
+        "status": status,
+        "converged": status == "converged",
+        "success": status in ("converged", "tracked"),
+        "iterations": iterations,
+        "final_error": float(final_e @ final_e),
+        "final_pixel_error": float(np.sqrt(np.nanmean(np.sum(pix_err[-1] ** 2, axis=1)))) if np.isfinite(pix_err[-1]).all() else None,
+        "final_position_error_m": float(pos_err[-1]),
+        "final_orientation_error_deg": float(rot_err[-1]),
+        "rmse_image": _rms(err),
+        "rmse_image_px": _rms(pix_err.reshape(n, -1)),
+        "feature_error_range": [float(np.nanmin(err)), float(np.nanmax(err))] if finite.any() else [None, None],
+        "rmse_position_m": _rms(pos_err),
+        "rmse_orientation_deg": _rms(rot_err),
+        "camera_path_m": path,
+        "max_retreat_m": float(max(0.0, np.max(depth) - max(depth[0], z_goal))),
+        "min_depth_m": float(np.min(depth)),
+        "fov_fraction": float(np.mean(result.visible)),
+        "step_time_us": float(np.mean(result.step_time_us[result.visible])) if result.visible.any() else None,
+        "time_s": iterations * sc.dt,
+    }
+    if result.manipulability is not None:
+        w = result.manipulability
+        summary.update(
+            {
+                "manipulability_mean": float(np.mean(w)),
+                "manipulability_min": float(np.min(w)),
+                "manipulability_max": float(np.max(w)),
+                "null_space_leakage_max": float(np.max(result.leakage)) if result.leakage is not None else 0.0,
+            }
+        )
+    else:
+        summary.update({"manipulability_mean": None, "manipulability_min": None, "joint_limit_violations": 0})
+    summary.update(extra)
+    return summary

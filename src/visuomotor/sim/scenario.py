@@ -1,0 +1,313 @@
+r"""Validated scenario files for :mod:`visuomotor.sim` (YAML or JSON → :class:`Scenario`).
+
+Poses are ViSP 6-vectors ``(tx, ty, tz, θux, θuy, θuz)`` in metres/radians (θu rotation vector). Unknown keys
+and out-of-range values raise :class:`ScenarioError` naming the field and the accepted range.
+
+Presets (errata, Part C) fill defaults *under* the keys a file gives:
+
+* ``thesis`` — gains (4, 0.4, 30) on ``‖e‖₂``, DLS λ = 0.1 (absolute, squared), manipulability null-space task
+  with the exact projector, 25 ms loop, no continuous start;
+* ``as_coded`` — the author's published code: gains (1.5, 0.4, 30) on ``‖L⁺e‖∞``, continuous start μ = 4,
+  no damping (λ truncated to 0), no null-space task, π guard on, component-selection HDVS;
+* ``visp_parity`` — ``vpSimulatorCamera`` defaults: 40 ms, saturation 1 m/s and 90°/s, ‖L⁺e‖∞.
+
+Without a preset the defaults are the thesis values where the physics allows (k0 = 4, k∞ = 0.4, k'0 = 30,
+λ_DLS = 0.1, 25 ms) with the gain evaluated on ``‖L⁺e‖∞`` like ViSP.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+from typing import Any, Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from visuomotor.servo import METHODS
+
+
+class ScenarioError(ValueError):
+    """A scenario file or dictionary is invalid; the message names the field and the accepted range."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=False)
+
+
+def _pose6(v: list[float], name: str) -> list[float]:
+    if len(v) != 6 or not all(np.isfinite(v)):
+        raise ValueError(f"{name} must be 6 finite numbers (tx, ty, tz, θux, θuy, θuz), got {v}")
+    if np.linalg.norm(v[3:]) > 2 * np.pi:
+        raise ValueError(f"{name} rotation ‖θu‖ must be ≤ 2π rad, got {np.linalg.norm(v[3:]):.3f}")
+    return [float(x) for x in v]
+
+
+class DistortionConfig(_Strict):
+    model: Literal["none", "visp", "opencv"] = "none"
+    kud: float = Field(0.0, ge=-10, le=10)
+    kdu: float = Field(0.0, ge=-10, le=10)
+    k1: float = Field(0.0, ge=-10, le=10)
+    k2: float = Field(0.0, ge=-10, le=10)
+    p1: float = Field(0.0, ge=-10, le=10)
+    p2: float = Field(0.0, ge=-10, le=10)
+    k3: float = Field(0.0, ge=-10, le=10)
+
+
+class CameraConfig(_Strict):
+    px: float = Field(800.0, ge=1, le=1e5)
+    py: float = Field(800.0, ge=1, le=1e5)
+    u0: float = Field(320.0, ge=-1e5, le=1e5)
+    v0: float = Field(240.0, ge=-1e5, le=1e5)
+    width: int = Field(640, ge=1, le=100_000)
+    height: int = Field(480, ge=1, le=100_000)
+    distortion: DistortionConfig = Field(default_factory=DistortionConfig)
+
+
+class MiscalibrationConfig(_Strict):
+    """Believed camera = true camera with px, py, u0, v0 each scaled by ``1 + signs_i·fraction``."""
+
+    fraction: float = Field(0.0, ge=0.0, le=0.9)
+    signs: list[float] = Field(default_factory=lambda: [-1.0, -1.0, 1.0, 1.0], min_length=4, max_length=4)
+
+
+class TrajectoryMotion(_Strict):
+    """Target moves as ``wMo(t) = wMo(0)·pose(amplitude ⊙ sin(2π·frequency·t + phase))``."""
+
+    type: Literal["trajectory"] = "trajectory"
+    amplitude: list[float] = Field(min_length=6, max_length=6)
+    frequency: float = Field(0.1, gt=0.0, le=10.0)
+    phase: list[float] = Field(default_factory=lambda: [0.0] * 6, min_length=6, max_length=6)
+
+
+class SecondArmMotion(_Strict):
+    """Target on the flange of a second arm whose joints follow ``q(t) = q0 + amplitude ⊙ sin(2π f t)``."""
+
+    type: Literal["second_arm"] = "second_arm"
+    robot: Literal["panda", "iiwa", "ur10e"] = "panda"
+    q0: list[float] | None = None
+    amplitude: list[float] | None = None
+    frequency: float = Field(0.05, gt=0.0, le=10.0)
+
+
+class FixedMotion(_Strict):
+    type: Literal["fixed"] = "fixed"
+
+
+class TargetConfig(_Strict):
+    points: list[list[float]] | None = None
+    tag_size: float | None = Field(None, gt=0.0, le=10.0)
+    motion: Union[FixedMotion, TrajectoryMotion, SecondArmMotion] = Field(
+        default_factory=FixedMotion, discriminator="type"
+    )
+
+    @model_validator(mode="after")
+    def _points(self) -> "TargetConfig":
+        if self.points is None and self.tag_size is None:
+            self.tag_size = 0.12
+        if self.points is not None:
+            P = np.asarray(self.points, dtype=float)
+            if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3:
+                raise ValueError(f"target.points must be a list of ≥ 3 [x, y, z] points, got shape {P.shape}")
+            if not np.all(np.isfinite(P)):
+                raise ValueError("target.points must be finite")
+        return self
+
+    def model_points(self) -> np.ndarray:
+        """Object-frame points ``(N, 3)``; a tag gives its 4 corners counter-clockwise seen from +z… (ViSP order)."""
+        if self.points is not None:
+            return np.asarray(self.points, dtype=float)
+        h = 0.5 * float(self.tag_size)  # type: ignore[arg-type]
+        return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+
+
+class DLSConfig(_Strict):
+    mode: Literal["absolute_squared", "relative_to_sigma_max", "variable", "none"] = "absolute_squared"
+    damping: float = Field(0.1, ge=0.0, le=10.0)
+
+
+class NullSpaceConfig(_Strict):
+    enabled: bool = True
+    gain: float = Field(1.0, ge=0.0, le=1e3)
+    projector: Literal["exact", "dls"] = "exact"
+
+
+class RobotConfig(_Strict):
+    name: Literal["panda", "iiwa", "ur10e"] = "panda"
+    q0: list[float] | None = None
+    eMc: list[float] = Field(default_factory=lambda: [0.05, -0.05, 0.04, 0.0, 0.0, -np.pi / 4])
+    dls: DLSConfig = Field(default_factory=DLSConfig)
+    null_space: NullSpaceConfig = Field(default_factory=NullSpaceConfig)
+    joint_limit_margin: float = Field(0.01, ge=0.0, le=0.5)
+
+    @field_validator("eMc")
+    @classmethod
+    def _emc(cls, v: list[float]) -> list[float]:
+        return _pose6(v, "robot.eMc")
+
+
+class InitialConfig(_Strict):
+    cMo: list[float]
+
+    @field_validator("cMo")
+    @classmethod
+    def _c(cls, v: list[float]) -> list[float]:
+        return _pose6(v, "initial.cMo")
+
+
+class DesiredConfig(_Strict):
+    cdMo: list[float]
+    mode: Literal["teach", "model"] = "teach"
+
+    @field_validator("cdMo")
+    @classmethod
+    def _c(cls, v: list[float]) -> list[float]:
+        return _pose6(v, "desired.cdMo")
+
+
+class AdaptiveGainConfig(_Strict):
+    at_zero: float = Field(4.0, gt=0.0, le=1e3)
+    at_infinity: float = Field(0.4, gt=0.0, le=1e3)
+    slope_at_zero: float = Field(30.0, ge=0.0, le=1e5)
+
+
+class SaturationConfig(_Strict):
+    linear: float = Field(1.0, gt=0.0, le=100.0)
+    angular: float = Field(np.pi / 2, gt=0.0, le=100.0)
+
+
+class StopConfig(_Strict):
+    error_sq_below: float = Field(1e-4, gt=0.0, le=1.0)
+
+
+class NoiseConfig(_Strict):
+    pixel_std: float = Field(0.0, ge=0.0, le=50.0)
+
+
+class Scenario(_Strict):
+    """One closed-loop visual-servoing run (see the module docstring and README for every key)."""
+
+    name: str = "scenario"
+    preset: Literal["thesis", "as_coded", "visp_parity"] | None = None
+    camera: CameraConfig = Field(default_factory=CameraConfig)
+    believed_camera: CameraConfig | None = None
+    miscalibration: MiscalibrationConfig | None = None
+    target: TargetConfig = Field(default_factory=TargetConfig)
+    robot: RobotConfig | None = None
+    initial: InitialConfig
+    desired: DesiredConfig
+    method: str = "hdvs"
+    interaction: Literal["current", "desired", "mean"] = "current"
+    hdvs_solve: Literal["joint", "alternate"] = "joint"
+    gain: Union[float, AdaptiveGainConfig] = Field(default_factory=AdaptiveGainConfig)
+    gain_norm: Literal["inf_of_Lpinv_e", "l2_e", "inf_e"] = "inf_of_Lpinv_e"
+    continuous_start: float | None = Field(None, gt=0.0, le=1e3)
+    dt: float = Field(0.025, gt=0.0, le=1.0)
+    saturation: SaturationConfig | None = Field(default_factory=SaturationConfig)
+    stop: StopConfig = Field(default_factory=StopConfig)
+    max_iterations: int = Field(2000, ge=1, le=1_000_000)
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+    depth_scale: float = Field(1.0, gt=0.05, le=20.0)
+    pose_estimation: Literal["pnp", "true"] = "pnp"
+    symmetric_goal_guard: bool = False
+    max_lost_steps: int = Field(10, ge=1, le=100_000)
+    max_distance: float = Field(10.0, gt=0.0, le=1e4)
+    seed: int = Field(0, ge=0, le=2**32 - 1)
+
+    @field_validator("method")
+    @classmethod
+    def _method(cls, v: str) -> str:
+        if v not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {v!r}")
+        return v
+
+    @field_validator("gain")
+    @classmethod
+    def _gain(cls, v: Any) -> Any:
+        if isinstance(v, float) and not 0.0 < v <= 1e3:
+            raise ValueError(f"gain must be within (0, 1000], got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _calibration(self) -> "Scenario":
+        if self.believed_camera is not None and self.miscalibration is not None:
+            raise ValueError("give either believed_camera or miscalibration, not both")
+        return self
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "thesis": {
+        "gain": {"at_zero": 4.0, "at_infinity": 0.4, "slope_at_zero": 30.0},
+        "gain_norm": "l2_e",
+        "dt": 0.025,
+        "continuous_start": None,
+        "robot": {"dls": {"mode": "absolute_squared", "damping": 0.1}, "null_space": {"enabled": True}},
+    },
+    "as_coded": {
+        "gain": {"at_zero": 1.5, "at_infinity": 0.4, "slope_at_zero": 30.0},
+        "gain_norm": "inf_of_Lpinv_e",
+        "dt": 0.025,
+        "continuous_start": 4.0,
+        "symmetric_goal_guard": True,
+        "robot": {"dls": {"mode": "none", "damping": 0.0}, "null_space": {"enabled": False}},
+        "_method_map": {"hdvs": "hdvs_as_coded"},
+    },
+    "visp_parity": {
+        "dt": 0.04,
+        "gain_norm": "inf_of_Lpinv_e",
+        "saturation": {"linear": 1.0, "angular": float(np.pi / 2)},
+    },
+}
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """Validate a scenario dictionary (applying its preset) → :class:`Scenario`, or raise :class:`ScenarioError`."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"a scenario must be a mapping of keys to values, got {type(data).__name__}")
+    data = dict(data)
+    if isinstance(data.get("robot"), str):
+        data["robot"] = {"name": data["robot"]}
+    preset = data.get("preset")
+    if preset is not None:
+        if preset not in PRESETS:
+            raise ScenarioError(f"preset must be one of {tuple(PRESETS)}, got {preset!r}")
+        defaults = copy.deepcopy(PRESETS[preset])
+        method_map = defaults.pop("_method_map", {})
+        if data.get("robot") is None:
+            defaults.pop("robot", None)
+        data = _merge(defaults, data)
+        if data.get("method") in method_map:
+            data["method"] = method_map[data["method"]]
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        msgs = []
+        for err in exc.errors():
+            loc = ".".join(str(p) for p in err["loc"])
+            msgs.append(f"{loc or '(scenario)'}: {err['msg']}")
+        raise ScenarioError("invalid scenario: " + "; ".join(msgs)) from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a YAML/JSON scenario file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"scenario file not found: {p}")
+    text = p.read_text()
+    try:
+        data = json.loads(text) if p.suffix == ".json" else yaml.safe_load(text)
+    except (yaml.YAMLError, json.JSONDecodeError) as exc:
+        raise ScenarioError(f"cannot parse scenario file {p}: {exc}") from None
+    return scenario_from_dict(data)

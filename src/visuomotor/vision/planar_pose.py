@@ -1,0 +1,104 @@
+r"""Pose of a planar point target from its image: homography initialisation + Gauss–Newton refinement.
+
+Given model points ``P_i = (X_i, Y_i, 0)`` in the object frame and their normalized image coordinates
+``s_i``, find ``cMo`` minimising the reprojection error ``Σ‖π(cMo P_i) − s_i‖²`` (ViSP's virtual visual
+servoing, ``vpPose::VIRTUAL_VS``):
+
+1. **Homography** (DLT on ≥ 4 points): ``s ~ H (X, Y, 1)ᵀ`` with ``H ∝ [r₁ r₂ t]``; scale from ``‖r₁‖, ‖r₂‖``,
+   sign from ``t_z > 0``, rotation re-orthonormalised by SVD.
+2. **Gauss–Newton** on the camera twist: ``v = −(LᵀL)⁻¹Lᵀ r`` with ``L`` the point interaction matrix and
+   ``r = π(cMo P) − s``; ``cMo ← exp(v)⁻¹ cMo``. A previous estimate may seed step 2 (tracking).
+
+Because the controller converts pixels with its *believed* intrinsics, a calibration error becomes a pose error
+here, which is what makes PBVS-type laws sensitive to calibration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visuomotor.camera.pinhole import project_points
+from visuomotor.features import point_interaction
+from visuomotor.spatial import exp_map, homogeneous
+
+FloatArray = NDArray[np.float64]
+_RIDGE = 1e-12 * np.eye(6)
+
+
+class PoseEstimationError(ValueError):
+    """The pose could not be estimated (too few points, degenerate geometry, target behind the camera)."""
+
+
+def homography_pose(s: FloatArray, points_o: FloatArray) -> FloatArray:
+    """Closed-form ``cMo`` of a target whose points lie in its ``z = 0`` plane (≥ 4 points, no 3 collinear)."""
+    s = np.asarray(s, dtype=float)
+    P = np.asarray(points_o, dtype=float)
+    n = P.shape[0]
+    if n < 4 or s.shape != (n, 2):
+        raise PoseEstimationError(f"homography pose needs ≥ 4 points with matching (N, 2) image points, got {n}")
+    if np.max(np.abs(P[:, 2])) > 1e-9 * max(1.0, float(np.abs(P).max())):
+        raise PoseEstimationError("homography pose needs model points in the object z = 0 plane")
+    X, Y = P[:, 0], P[:, 1]
+    x, y = s[:, 0], s[:, 1]
+    A = np.zeros((2 * n, 9))
+    A[0::2, 0], A[0::2, 1], A[0::2, 2] = X, Y, 1.0
+    A[0::2, 6], A[0::2, 7], A[0::2, 8] = -x * X, -x * Y, -x
+    A[1::2, 3], A[1::2, 4], A[1::2, 5] = X, Y, 1.0
+    A[1::2, 6], A[1::2, 7], A[1::2, 8] = -y * X, -y * Y, -y
+    _, sv, Vt = np.linalg.svd(A)
+    if sv[-2] < 1e-12 * sv[0]:
+        raise PoseEstimationError("degenerate point configuration for the homography")
+    H = Vt[-1].reshape(3, 3)
+    scale = 2.0 / (np.linalg.norm(H[:, 0]) + np.linalg.norm(H[:, 1]))
+    H = H * scale
+    if H[2, 2] < 0:  # t_z must be positive (target in front)
+        H = -H
+    r1, r2, t = H[:, 0], H[:, 1], H[:, 2]
+    R = np.column_stack([r1, r2, np.cross(r1, r2)])
+    U, _, Vt = np.linalg.svd(R)
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return homogeneous(R, t)
+
+
+def refine_pose(
+    s: FloatArray, points_o: FloatArray, cMo: FloatArray, iterations: int = 20, tol: float = 1e-12
+) -> tuple[FloatArray, float]:
+    """Gauss–Newton refinement of ``cMo``; returns ``(cMo, residual RMS in normalized units)``."""
+    cMo = np.array(cMo, dtype=float)
+    target = s.ravel()
+    for _ in range(iterations):
+        xy, Z = project_points(cMo, points_o)
+        if Z.min() <= 0.0:
+            raise PoseEstimationError("pose refinement put the target behind the camera")
+        r = xy.ravel() - target
+        L = point_interaction(xy, Z)
+        v = np.linalg.solve(L.T @ L + _RIDGE, L.T @ r)
+        cMo = exp_map(v, 1.0) @ cMo  # camera moved by −v: cMo ← exp(−v)⁻¹·cMo = exp(v)·cMo
+        if float(v @ v) < tol:
+            break
+    xy, _ = project_points(cMo, points_o)
+    r = xy.ravel() - target
+    return cMo, float(np.sqrt(np.mean(r * r)))
+
+
+def estimate_pose(
+    s: FloatArray, points_o: FloatArray, previous: FloatArray | None = None, iterations: int = 20
+) -> FloatArray:
+    """``cMo`` from normalized image points ``s`` (N, 2) of model ``points_o`` (N, 3).
+
+    Seeds Gauss–Newton with ``previous`` when given (tracking), otherwise with :func:`homography_pose`.
+    Falls back to the homography seed if tracking from ``previous`` fails.
+    """
+    s = np.asarray(s, dtype=float)
+    if not np.all(np.isfinite(s)):
+        raise PoseEstimationError("image points must be finite to estimate a pose")
+    if previous is not None:
+        try:
+            cMo, rms = refine_pose(s, points_o, previous, iterations=iterations)
+            if rms < 1e-2:
+                return cMo
+        except (PoseEstimationError, np.linalg.LinAlgError):
+            pass
+    cMo, _ = refine_pose(s, points_o, homography_pose(s, points_o), iterations=iterations)
+    return cMo

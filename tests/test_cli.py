@@ -1,0 +1,59 @@
+import json
+import subprocess
+import sys
+
+import yaml
+
+from visuomotor.cli import EXAMPLE_SCENARIO, main
+
+
+def test_example_scenario_is_valid_and_runs(tmp_path, capsys):
+    path = tmp_path / "s.yaml"
+    assert main(["servo", "--example"]) == 0
+    path.write_text(capsys.readouterr().out)
+    assert yaml.safe_load(path.read_text()) == yaml.safe_load(EXAMPLE_SCENARIO)
+    out = tmp_path / "run"
+    code = main(["servo", "--scenario", str(path), "--out", str(out)])
+    run = json.loads((out / "run.json").read_text())
+    assert code == (0 if run["summary"]["success"] else 1)
+    assert run["summary"]["method"] == "hdvs" and run["summary"]["converged"]
+    assert (out / "run_errors.png").is_file() and (out / "run_image.png").is_file()
+
+
+def test_method_override_and_json_scenario(tmp_path):
+    sc = {"target": {"tag_size": 0.2}, "initial": {"cMo": [0.0, 0.0, 1.0, 0, 0, 1.0]},
+          "desired": {"cdMo": [0, 0, 0.8, 0, 0, 0]}, "max_iterations": 500}
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(sc))
+    assert main(["servo", "--scenario", str(path), "--method", "pbvs", "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    run = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert run["summary"]["method"] == "pbvs" and run["scenario"]["method"] == "pbvs"
+
+
+def test_bad_scenario_exits_2_with_the_field_named(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text("initial: {cMo: [0, 0, 1, 0, 0, 0]}\ndesired: {cdMo: [0, 0, 0.8, 0, 0, 0]}\ngain: -1\n")
+    assert main(["servo", "--scenario", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "gain" in capsys.readouterr().err
+
+
+def test_help_everywhere():
+    for args in (["--help"], ["servo", "--help"], ["bench", "--help"], ["bench", "servo", "--help"]):
+        proc = subprocess.run([sys.executable, "-m", "visuomotor.cli", *args], capture_output=True, text=True)
+        assert proc.returncode == 0 and "usage" in proc.stdout
+
+
+def test_bench_round_trip_and_resume(tmp_path):
+    out = tmp_path / "bench"
+    assert main(["bench", "servo", "--quick", "--suites", "case1", "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    res = json.loads((out / "results.json").read_text())
+    assert len(res["records"]) == 15 and (out / "report.html").is_file() and (out / "report.md").is_file()
+    assert all(r["joint_limit_violations"] == 0 for r in res["records"])
+    lines = (out / "partial.jsonl").read_text().splitlines()
+    (out / "partial.jsonl").write_text("\n".join(lines[:5]) + "\n{\"torn")  # interrupted mid-write
+    assert main(["bench", "servo", "--quick", "--suites", "case1", "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    res2 = json.loads((out / "results.json").read_text())
+    assert [r["id"] for r in res2["records"]] == [r["id"] for r in res["records"]]
+    assert [r["iterations"] for r in res2["records"]] == [r["iterations"] for r in res["records"]]

@@ -1,0 +1,115 @@
+import numpy as np
+import pytest
+
+from visuomotor.sim.loop import Simulation, simulate
+from visuomotor.sim.scenario import ScenarioError, load_scenario, scenario_from_dict
+
+BASE = {"target": {"tag_size": 0.2}, "initial": {"cMo": [0.05, -0.03, 0.9, 0.1, -0.15, 0.6]},
+        "desired": {"cdMo": [0, 0, 0.7, 0, 0, 0]}}
+
+
+def test_scenario_validation_names_fields():
+    with pytest.raises(ScenarioError, match="foo: Extra inputs"):
+        scenario_from_dict({**BASE, "foo": 1})
+    with pytest.raises(ScenarioError, match=r"dt: Input should be greater than 0"):
+        scenario_from_dict({**BASE, "dt": -0.1})
+    with pytest.raises(ScenarioError, match="initial.cMo"):
+        scenario_from_dict({**BASE, "initial": {"cMo": [0, 0, 1]}})
+    with pytest.raises(ScenarioError, match="method must be one of"):
+        scenario_from_dict({**BASE, "method": "magic"})
+    with pytest.raises(ScenarioError, match="preset must be one of"):
+        scenario_from_dict({**BASE, "preset": "fastest"})
+    with pytest.raises(ScenarioError, match="either believed_camera or miscalibration"):
+        scenario_from_dict({**BASE, "believed_camera": {"px": 700}, "miscalibration": {"fraction": 0.1}})
+    with pytest.raises(ScenarioError, match="camera.px"):
+        scenario_from_dict({**BASE, "camera": {"px": 0}})
+    with pytest.raises(ScenarioError, match="noise.pixel_std"):
+        scenario_from_dict({**BASE, "noise": {"pixel_std": 100}})
+    with pytest.raises(ValueError, match="behind the camera"):
+        Simulation(scenario_from_dict({**BASE, "desired": {"cdMo": [0, 0, -0.5, 0, 0, 0]}}))
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario("/nonexistent.yaml")
+
+
+def test_presets_fill_defaults_under_given_keys():
+    s = scenario_from_dict({**BASE, "preset": "as_coded", "robot": "panda", "method": "hdvs", "dt": 0.01})
+    assert s.method == "hdvs_as_coded" and s.continuous_start == 4.0 and s.dt == 0.01
+    assert s.robot is not None and s.robot.dls.mode == "none" and not s.robot.null_space.enabled
+    t = scenario_from_dict({**BASE, "preset": "thesis"})
+    assert t.gain_norm == "l2_e" and t.robot is None
+    d = scenario_from_dict(BASE)
+    assert d.gain.at_zero == 4.0 and d.dt == 0.025 and d.gain_norm == "inf_of_Lpinv_e"  # type: ignore[union-attr]
+
+
+def test_runs_are_deterministic_per_seed():
+    sc = scenario_from_dict({**BASE, "noise": {"pixel_std": 1.0}, "seed": 3})
+    a, b = simulate(sc), simulate(sc)
+    assert np.array_equal(a.error, b.error) and a.summary["iterations"] == b.summary["iterations"]
+    c = simulate(scenario_from_dict({**BASE, "noise": {"pixel_std": 1.0}, "seed": 4}))
+    assert not np.array_equal(a.error[1:5], c.error[1:5])
+
+
+def test_teach_mode_reaches_the_true_goal_despite_miscalibration():
+    for method in ("ibvs", "pbvs", "hdvs"):
+        r = simulate(scenario_from_dict({**BASE, "method": method, "miscalibration": {"fraction": 0.2},
+                                         "stop": {"error_sq_below": 1e-10}, "max_iterations": 3000}))
+        assert r.summary["converged"], method
+        assert r.summary["final_position_error_m"] < 1e-3, method
+
+
+def test_model_mode_with_miscalibration_misses_the_true_goal():
+    r = simulate(scenario_from_dict({**BASE, "desired": {"cdMo": [0, 0, 0.7, 0, 0, 0], "mode": "model"},
+                                     "miscalibration": {"fraction": 0.2}, "method": "pbvs"}))
+    assert r.summary["converged"]
+    assert r.summary["final_position_error_m"] > 0.05  # the believed goal is not the true one
+
+
+def test_features_leaving_the_image_give_zero_twist_and_are_reported():
+    r = simulate(scenario_from_dict({
+        "camera": {"px": 600, "py": 600}, "target": {"tag_size": 0.12}, "method": "pbvs", "preset": "visp_parity",
+        "initial": {"cMo": [-0.249, -0.158, 1.441, -1.093, -0.871, -0.415]}, "desired": {"cdMo": [0, 0, 0.6, 0, 0, 0]},
+        "max_lost_steps": 5,
+    }))
+    assert r.summary["status"] == "features_lost" and r.summary["lost_steps"] == 5
+    assert r.summary["fov_fraction"] < 1.0
+    assert np.allclose(r.twist[~r.visible], 0.0)
+
+
+def test_robot_run_respects_limits_and_records_manipulability():
+    r = simulate(scenario_from_dict({**BASE, "robot": {"name": "panda", "null_space": {"gain": 10.0}},
+                                     "method": "hdvs", "miscalibration": {"fraction": 0.2}}))
+    s = r.summary
+    assert s["converged"] and s["joint_limit_violations"] == 0
+    assert 0.0 < s["manipulability_min"] <= s["manipulability_mean"]
+    assert s["null_space_leakage_max"] < 1e-9
+    assert r.q is not None and r.q.shape[1] == 7
+
+
+@pytest.mark.parametrize("robot", ["iiwa", "ur10e"])
+def test_other_robots_servo(robot):
+    r = simulate(scenario_from_dict({**BASE, "robot": robot, "method": "hdvs"}))
+    assert r.summary["converged"] and r.summary["joint_limit_violations"] == 0
+
+
+def test_moving_targets_are_tracked():
+    traj = simulate(scenario_from_dict({
+        **BASE, "initial": {"cMo": [0, 0, 0.7, 0, 0, 0]}, "max_iterations": 300,
+        "target": {"tag_size": 0.2, "motion": {"type": "trajectory", "amplitude": [0.05, 0.05, 0.0, 0, 0, 0.2],
+                                               "frequency": 0.2}},
+    }))
+    assert traj.summary["status"] == "tracked" and traj.summary["fov_fraction"] == 1.0
+    arm = simulate(scenario_from_dict({
+        **BASE, "robot": "panda", "initial": {"cMo": [0, 0, 0.7, 0, 0, 0]}, "max_iterations": 300,
+        "target": {"tag_size": 0.2, "motion": {"type": "second_arm", "frequency": 0.1}},
+    }))
+    assert arm.summary["status"] == "tracked" and arm.summary["joint_limit_violations"] == 0
+    assert arm.summary["rmse_image"] < 0.05
+
+
+def test_run_json_schema():
+    r = simulate(scenario_from_dict({**BASE, "max_iterations": 50}))
+    d = r.to_dict()
+    assert {"converged", "iterations", "final_error"} <= set(d["summary"])
+    it = d["iterations"]
+    n = r.summary["iterations"] + 1
+    assert len(it["error"]) == n and np.asarray(it["camera_pose_wMc"]).shape == (n, 6)
