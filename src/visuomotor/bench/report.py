@@ -562,7 +562,8 @@ def _classic_depth(ctx: _Ctx, recs: list[dict[str, Any]]) -> list[Block]:
             z = np.asarray(tr["depth"], dtype=float)
             all_pos &= bool(np.all(z[np.isfinite(z)] > 0))
             m = str(r.get("method"))
-            ax.plot(np.arange(z.size), z, lw=1.8, ls=_style(m), color=_color(m), label=f"{_name(m)} ({r.get('status')})")
+            ax.plot(np.arange(z.size), z, lw=1.8, ls=_style(m), color=_color(m),
+                    label=f"{_name(m)} ({r.get('status')})")
             if not _ok(r) and z.size:
                 ax.plot(z.size - 1, z[-1], "x", ms=10, mew=2.2, color=_color(m))
         if z_goal is not None:
@@ -652,8 +653,8 @@ def _section_case1(ctx: _Ctx) -> list[Block]:
     ]
     for s in scenarios:
         ids = [(cell[(s, m)]["id"], m) for m in methods if (s, m) in cell]
-        blocks += _error_row(ctx, ids, f"case1_{_slug(s)}_errors.png",
-                             f"{s}: {CASE1_CAPTIONS.get(s, 'feature error per method')} — feature error vs iteration.")
+        what = CASE1_CAPTIONS.get(s, "feature error per method")
+        blocks += _error_row(ctx, ids, f"case1_{_slug(s)}_errors.png", f"{s}: {what} — feature error vs iteration.")
     return blocks
 
 
@@ -879,12 +880,10 @@ def _section_case3(ctx: _Ctx) -> list[Block]:
     rows: list[list[str | Cell]] = []
     for m in methods:
         on, off = cell.get((True, m)), cell.get((False, m))
-        d = None
-        if on and off and _num(on.get("manipulability_min")) is not None and _num(off.get("manipulability_min")) is not None:
-            d = float(on["manipulability_min"]) - float(off["manipulability_min"])
-        rows.append([_name(m), fmt(on and on.get("manipulability_min"), ".4f"),
-                     fmt(on and on.get("manipulability_mean"), ".4f"), fmt(off and off.get("manipulability_min"), ".4f"),
-                     fmt(off and off.get("manipulability_mean"), ".4f"), fmt(d, "+.4f"),
+        w_on, w_off = (_num((rec or {}).get("manipulability_min")) for rec in (on, off))
+        d = None if w_on is None or w_off is None else w_on - w_off
+        rows.append([_name(m), fmt(w_on, ".4f"), fmt((on or {}).get("manipulability_mean"), ".4f"),
+                     fmt(w_off, ".4f"), fmt((off or {}).get("manipulability_mean"), ".4f"), fmt(d, "+.4f"),
                      fmt(THESIS_CASE3_MIN.get(m), ".4f"), _status_cell(on), _status_cell(off)])
     ours_min = {m: _num((cell.get((True, m)) or {}).get("manipulability_min")) for m in methods}
     blocks: list[Block] = [
@@ -921,8 +920,11 @@ def _section_case3(ctx: _Ctx) -> list[Block]:
 
 
 # ==== 6. randomized suite ==========================================================================================
-_AXES = [("miscalibration (%)", r"miscal_(\d+(?:\.\d+)?)", 0.0), ("pixel noise σ (px)", r"noise_(\d+(?:\.\d+)?)px", 0.0),
-         ("depth scale (×)", r"depth_x(\d+(?:\.\d+)?)", 1.0)]
+_AXES = [  # (axis label, level name pattern, baseline value of the nominal level)
+    ("miscalibration (%)", r"miscal_(\d+(?:\.\d+)?)", 0.0),
+    ("pixel noise σ (px)", r"noise_(\d+(?:\.\d+)?)px", 0.0),
+    ("depth scale (×)", r"depth_x(\d+(?:\.\d+)?)", 1.0),
+]
 
 
 def _axis_points(level: str) -> list[tuple[str, float]]:
@@ -960,7 +962,8 @@ def _section_random(ctx: _Ctx, summary: list[dict[str, Any]]) -> list[Block]:
             rate = _num(s.get("success_rate"))
             kind = "good" if rate is not None and rate >= 0.95 else "bad" if rate is not None and rate < 0.8 else "warn"
             r1.append(Cell(f"{_pct(rate, s.get('success_ci95'))} · {fmt(_stat(s, 'iterations'), '.0f')}", kind))
-            r2.append(f"{_mm(_stat(s, 'final_position_error_m'), '.2f')} mm · {fmt(_stat(s, 'camera_path_m'), '.3f')} m")
+            err, path = _mm(_stat(s, "final_position_error_m"), ".2f"), fmt(_stat(s, "camera_path_m"), ".3f")
+            r2.append(f"{err} mm · {path} m")
         t1.append(r1)
         t2.append(r2)
     blocks: list[Block] = [
@@ -1076,12 +1079,13 @@ def _section_perf(ctx: _Ctx) -> list[Block]:
                     f"HDVS control step (law + robot): median {full:.1f} µs against the target of "
                     f"≤ {HDVS_STEP_TARGET_US:.0f} µs — target {'met' if ok else 'NOT met'}"
                     + (f" (the law alone takes {law:.1f} µs)." if law is not None else "."), "good" if ok else "warn"))
-    pe = [(name, cs[key]) for name, key in (("tracking (warm start from the previous pose)", "pose_estimation_tracking"),
-                                           ("cold start", "pose_estimation_cold")) if isinstance(cs.get(key), dict)]
+    pe = [(name, cs[key]) for name, key in (("tracking (warm start from the previous pose)",
+                                             "pose_estimation_tracking"), ("cold start", "pose_estimation_cold"))
+          if isinstance(cs.get(key), dict)]
     if pe:
         blocks.append(Table(["pose estimation", "median µs", "mean µs", "p95 µs"],
-                            [[n, fmt(d.get("median_us"), ".1f"), fmt(d.get("mean_us"), ".1f"), fmt(d.get("p95_us"), ".1f")]
-                             for n, d in pe], "Pose estimation from the four tag corners."))
+                            [[n, *(fmt(d.get(k), ".1f") for k in ("median_us", "mean_us", "p95_us"))] for n, d in pe],
+                            "Pose estimation from the four tag corners."))
     if sim:
         rows = []
         rates = []

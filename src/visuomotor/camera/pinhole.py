@@ -24,6 +24,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visuomotor._jit import jit
+
 FloatArray = NDArray[np.float64]
 
 
@@ -106,42 +108,34 @@ class PinholeCamera:
         return np.array([[self.px, 0.0, self.u0], [0.0, self.py, self.v0], [0.0, 0.0, 1.0]])
 
     # ----------------------------------------------------------------- conversions
+    @property
+    def _params(self) -> tuple[float, float, float, float, int, FloatArray]:
+        p = self.__dict__.get("_cached_params")
+        if p is None:
+            d = self.distortion
+            code = {"none": 0, "visp": 1, "opencv": 2}[d.model]
+            coeffs = np.array([d.kud, d.kdu, d.k1, d.k2, d.p1, d.p2, d.k3])
+            p = (float(self.px), float(self.py), float(self.u0), float(self.v0), code, coeffs)
+            object.__setattr__(self, "_cached_params", p)
+        return p
+
     def normalized_to_pixel(self, xy: ArrayLike) -> FloatArray:
         """Normalized coordinates ``(N, 2)`` → pixels ``(N, 2)`` (applies distortion)."""
-        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        x, y = xy[:, 0], xy[:, 1]
-        d = self.distortion
-        if d.model == "visp":
-            g = 1.0 + d.kud * (x * x + y * y)
-            x, y = x * g, y * g
-        elif d.model == "opencv":
-            x, y = _opencv_distort(x, y, d)
-        return np.stack([self.u0 + self.px * x, self.v0 + self.py * y], axis=1)
+        xy = np.ascontiguousarray(xy, dtype=float).reshape(-1, 2)
+        return _to_pixels(xy, *self._params)
 
     def pixel_to_normalized(self, uv: ArrayLike) -> FloatArray:
         """Pixels ``(N, 2)`` → normalized coordinates ``(N, 2)`` (removes distortion)."""
-        uv = np.asarray(uv, dtype=float).reshape(-1, 2)
-        xd = (uv[:, 0] - self.u0) / self.px
-        yd = (uv[:, 1] - self.v0) / self.py
-        d = self.distortion
-        if d.model == "visp":
-            g = 1.0 + d.kdu * (xd * xd + yd * yd)
-            return np.stack([xd * g, yd * g], axis=1)
-        if d.model == "opencv":
-            return np.stack(_opencv_undistort(xd, yd, d), axis=1)
-        return np.stack([xd, yd], axis=1)
+        uv = np.ascontiguousarray(uv, dtype=float).reshape(-1, 2)
+        return _to_normalized(uv, *self._params)
 
     def project(self, points_c: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Project camera-frame points ``(N, 3)`` → ``(pixels (N, 2), depth Z (N,))``.
 
         Points with ``Z ≤ 0`` (behind the camera) get NaN pixels; callers treat them as not visible.
         """
-        P = np.asarray(points_c, dtype=float).reshape(-1, 3)
-        Z = P[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xy = P[:, :2] / Z[:, None]
-        xy[Z <= 0] = np.nan
-        return self.normalized_to_pixel(xy), Z
+        P = np.ascontiguousarray(points_c, dtype=float).reshape(-1, 3)
+        return _project(P, *self._params)
 
     def in_image(self, uv: ArrayLike, margin: float = 0.0) -> NDArray[np.bool_]:
         """Which pixels lie inside the image with at least ``margin`` pixels to the border (NaN → False)."""
@@ -154,6 +148,85 @@ class PinholeCamera:
                 & (uv[:, 1] <= self.height - 1 - margin)
             )
 
+    def all_in_image(self, uv: FloatArray, margin: float = 0.0) -> bool:
+        """``all(in_image(uv, margin))`` without temporaries (hot path)."""
+        return bool(_all_inside(np.ascontiguousarray(uv, dtype=float), float(self.width - 1), float(self.height - 1),
+                                float(margin)))
+
+
+@jit
+def _distort(x: float, y: float, code: int, c: FloatArray) -> tuple[float, float]:
+    if code == 1:
+        g = 1.0 + c[0] * (x * x + y * y)
+        return x * g, y * g
+    if code == 2:
+        k1, k2, p1, p2, k3 = c[2], c[3], c[4], c[5], c[6]
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        return (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+                y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
+    return x, y
+
+
+@jit
+def _to_pixels(xy: FloatArray, px: float, py: float, u0: float, v0: float, code: int, c: FloatArray) -> FloatArray:
+    out = np.empty_like(xy)
+    for i in range(xy.shape[0]):
+        x, y = _distort(xy[i, 0], xy[i, 1], code, c)
+        out[i, 0], out[i, 1] = u0 + px * x, v0 + py * y
+    return out
+
+
+@jit
+def _to_normalized(uv: FloatArray, px: float, py: float, u0: float, v0: float, code: int, c: FloatArray) -> FloatArray:
+    out = np.empty_like(uv)
+    for i in range(uv.shape[0]):
+        xd, yd = (uv[i, 0] - u0) / px, (uv[i, 1] - v0) / py
+        if code == 1:
+            g = 1.0 + c[1] * (xd * xd + yd * yd)
+            out[i, 0], out[i, 1] = xd * g, yd * g
+        elif code == 2:
+            # fixed-point inversion of the Brown–Conrady model (as cv2.undistortPoints, run to tolerance)
+            k1, k2, p1, p2, k3 = c[2], c[3], c[4], c[5], c[6]
+            x, y = xd, yd
+            for _ in range(50):
+                r2 = x * x + y * y
+                radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+                dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+                dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+                xn, yn = (xd - dx) / radial, (yd - dy) / radial
+                done = abs(xn - x) < 1e-12 and abs(yn - y) < 1e-12
+                x, y = xn, yn
+                if done:
+                    break
+            out[i, 0], out[i, 1] = x, y
+        else:
+            out[i, 0], out[i, 1] = xd, yd
+    return out
+
+
+@jit
+def _project(P: FloatArray, px: float, py: float, u0: float, v0: float, code: int, c: FloatArray) -> tuple[FloatArray, FloatArray]:
+    n = P.shape[0]
+    uv = np.empty((n, 2))
+    Z = P[:, 2].copy()
+    for i in range(n):
+        if Z[i] <= 0.0:
+            uv[i, 0] = uv[i, 1] = np.nan
+        else:
+            x, y = _distort(P[i, 0] / Z[i], P[i, 1] / Z[i], code, c)
+            uv[i, 0], uv[i, 1] = u0 + px * x, v0 + py * y
+    return uv, Z
+
+
+@jit
+def _all_inside(uv: FloatArray, umax: float, vmax: float, margin: float) -> bool:
+    for i in range(uv.shape[0]):
+        u, v = uv[i, 0], uv[i, 1]
+        if not (u >= margin and u <= umax - margin and v >= margin and v <= vmax - margin):
+            return False  # NaN compares False: not visible
+    return True
+
 
 def project_points(cMo: ArrayLike, points_o: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Object-frame points ``(N, 3)`` seen from pose ``cMo`` → ``(normalized xy (N, 2), depth Z (N,))``."""
@@ -162,28 +235,3 @@ def project_points(cMo: ArrayLike, points_o: ArrayLike) -> tuple[FloatArray, Flo
     Z = P[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         return P[:, :2] / Z[:, None], Z
-
-
-def _opencv_distort(x: FloatArray, y: FloatArray, d: Distortion) -> tuple[FloatArray, FloatArray]:
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3))
-    xd = x * radial + 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y
-    return xd, yd
-
-
-def _opencv_undistort(
-    xd: FloatArray, yd: FloatArray, d: Distortion, iterations: int = 50, tol: float = 1e-12
-) -> tuple[FloatArray, FloatArray]:
-    """Fixed-point inversion of the Brown–Conrady model (as ``cv2.undistortPoints``, but run to tolerance)."""
-    x, y = xd.copy(), yd.copy()
-    for _ in range(iterations):
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3))
-        dx = 2.0 * d.p1 * x * y + d.p2 * (r2 + 2.0 * x * x)
-        dy = d.p1 * (r2 + 2.0 * y * y) + 2.0 * d.p2 * x * y
-        x_new, y_new = (xd - dx) / radial, (yd - dy) / radial
-        if np.all(np.abs(x_new - x) < tol) and np.all(np.abs(y_new - y) < tol):
-            return x_new, y_new
-        x, y = x_new, y_new
-    return x, y

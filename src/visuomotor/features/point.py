@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visuomotor._jit import jit
+
 FloatArray = NDArray[np.float64]
 
 
@@ -46,27 +48,24 @@ def check_points(xy: ArrayLike, Z: ArrayLike | None = None, *, min_points: int =
     return xy, Zarr
 
 
+@jit
+def _point_interaction(xy: FloatArray, Z: FloatArray) -> FloatArray:
+    n = xy.shape[0]
+    L = np.empty((2 * n, 6))
+    for i in range(n):
+        x, y, iz = xy[i, 0], xy[i, 1], 1.0 / Z[i]
+        r0, r1 = 2 * i, 2 * i + 1
+        L[r0, 0], L[r0, 1], L[r0, 2] = -iz, 0.0, x * iz
+        L[r0, 3], L[r0, 4], L[r0, 5] = x * y, -(1.0 + x * x), y
+        L[r1, 0], L[r1, 1], L[r1, 2] = 0.0, -iz, y * iz
+        L[r1, 3], L[r1, 4], L[r1, 5] = 1.0 + y * y, -x * y, -x
+    return L
+
+
 def point_interaction(xy: ArrayLike, Z: ArrayLike) -> FloatArray:
     """Stacked interaction matrix ``(2N, 6)`` of ``N`` image points (rows ordered x₁, y₁, x₂, y₂, …).
 
     ``xy``: ``(N, 2)`` normalized coordinates; ``Z``: ``(N,)`` depths in metres (> 0). No validation here
     (hot path); use :func:`check_points` on untrusted input.
     """
-    xy = np.asarray(xy, dtype=float)
-    x, y = xy[:, 0], xy[:, 1]
-    iz = 1.0 / np.asarray(Z, dtype=float)
-    n = x.shape[0]
-    L = np.empty((n, 2, 6))
-    L[:, 0, 0] = -iz
-    L[:, 0, 1] = 0.0
-    L[:, 0, 2] = x * iz
-    L[:, 0, 3] = x * y
-    L[:, 0, 4] = -(1.0 + x * x)
-    L[:, 0, 5] = y
-    L[:, 1, 0] = 0.0
-    L[:, 1, 1] = -iz
-    L[:, 1, 2] = y * iz
-    L[:, 1, 3] = 1.0 + y * y
-    L[:, 1, 4] = -x * y
-    L[:, 1, 5] = -x
-    return L.reshape(2 * n, 6)
+    return _point_interaction(np.asarray(xy, dtype=float), np.asarray(Z, dtype=float))

@@ -18,12 +18,14 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from visuomotor._jit import jit
+
 FloatArray = NDArray[np.float64]
 
 
-def L_omega(thetau: ArrayLike) -> FloatArray:
-    """``L_ω`` (3×3) of ``θu(c*Rc)``; smooth at θ = 0 (limit ``I + [θu]×/2 + [θu]×²/12``)."""
-    wx, wy, wz = (float(c) for c in thetau)
+@jit
+def _L_omega(w: FloatArray) -> FloatArray:
+    wx, wy, wz = w[0], w[1], w[2]
     theta2 = wx * wx + wy * wy + wz * wz
     if theta2 < 1e-12:
         c = 1.0 / 12.0
@@ -34,13 +36,22 @@ def L_omega(thetau: ArrayLike) -> FloatArray:
         sinc_half = math.sin(half) / half
         c = (1.0 - sinc / (sinc_half * sinc_half)) / theta2
     # I + K/2 + c K², with K = [θu]× and K² = wwᵀ − θ² I
-    return np.array(
-        [
-            [1.0 - c * (wy * wy + wz * wz), -0.5 * wz + c * wx * wy, 0.5 * wy + c * wx * wz],
-            [0.5 * wz + c * wx * wy, 1.0 - c * (wx * wx + wz * wz), -0.5 * wx + c * wy * wz],
-            [-0.5 * wy + c * wx * wz, 0.5 * wx + c * wy * wz, 1.0 - c * (wx * wx + wy * wy)],
-        ]
-    )
+    L = np.empty((3, 3))
+    L[0, 0] = 1.0 - c * (wy * wy + wz * wz)
+    L[1, 1] = 1.0 - c * (wx * wx + wz * wz)
+    L[2, 2] = 1.0 - c * (wx * wx + wy * wy)
+    L[0, 1] = -0.5 * wz + c * wx * wy
+    L[1, 0] = 0.5 * wz + c * wx * wy
+    L[0, 2] = 0.5 * wy + c * wx * wz
+    L[2, 0] = -0.5 * wy + c * wx * wz
+    L[1, 2] = -0.5 * wx + c * wy * wz
+    L[2, 1] = 0.5 * wx + c * wy * wz
+    return L
+
+
+def L_omega(thetau: ArrayLike) -> FloatArray:
+    """``L_ω`` (3×3) of ``θu(c*Rc)``; smooth at θ = 0 (limit ``I + [θu]×/2 + [θu]×²/12``)."""
+    return _L_omega(np.asarray(thetau, dtype=float))
 
 
 def thetau_interaction(

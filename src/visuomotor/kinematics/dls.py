@@ -19,6 +19,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from visuomotor._jit import jit
+
 FloatArray = NDArray[np.float64]
 DampingMode = Literal["absolute_squared", "relative_to_sigma_max", "variable", "none"]
 DAMPING_MODES: tuple[str, ...] = ("absolute_squared", "relative_to_sigma_max", "variable", "none")
@@ -52,3 +54,48 @@ def damped_pinv(
         keep = sigma > 1e-6 * sigma[0]
         inv_s = np.where(keep, 1.0 / np.where(keep, sigma, 1.0), 0.0)
     return (Vt.T * inv_s) @ U.T
+
+
+_MODE_CODES = {"absolute_squared": 0, "relative_to_sigma_max": 1, "variable": 2, "none": 3}
+
+
+@jit
+def _dls_and_projector(
+    J: FloatArray, x: FloatArray, damping: float, mode: int, epsilon: float, threshold: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """One full SVD of ``J`` (m × n) → ``(J^† x, exact projector I − J⁺J, Π σᵢ)``."""
+    m, n = J.shape
+    U, sigma, Vt = np.linalg.svd(J)
+    if mode == 0:
+        mu = damping * damping
+    elif mode == 1:
+        mu = damping * sigma[0]
+    elif mode == 2:
+        smin = sigma[m - 1]
+        mu = damping * damping * (1.0 - (smin / epsilon) ** 2) if smin < epsilon else 0.0
+    else:
+        mu = 0.0
+    Utx = U.T @ x
+    y = np.zeros(n)
+    P = np.eye(n)
+    w = 1.0
+    for k in range(m):
+        w *= sigma[k]
+        if mu > 0.0:
+            y += Vt[k] * (sigma[k] / (sigma[k] * sigma[k] + mu) * Utx[k])
+        elif sigma[k] > 1e-6 * sigma[0]:
+            y += Vt[k] * (Utx[k] / sigma[k])
+        if sigma[k] > threshold * sigma[0]:
+            P -= np.outer(Vt[k], Vt[k])
+    return y, P, w
+
+
+def dls_solve_and_projector(
+    J: FloatArray, x: FloatArray, damping: float = 0.1, mode: DampingMode = "absolute_squared",
+    epsilon: float = 0.05, threshold: float = 1e-6,
+) -> tuple[FloatArray, FloatArray, float]:
+    """``(J^†λ x, I − J⁺J, √det(JJᵀ))`` from a single SVD (the eye-in-hand hot path; m ≤ n)."""
+    if mode not in _MODE_CODES:
+        raise ValueError(f"damping mode must be one of {DAMPING_MODES}, got {mode!r}")
+    return _dls_and_projector(np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(x, dtype=float),
+                              float(damping), _MODE_CODES[mode], float(epsilon), float(threshold))

@@ -20,9 +20,10 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from visuomotor.kinematics.dls import DampingMode, damped_pinv
+from visuomotor.kinematics.dls import DampingMode, dls_solve_and_projector
 from visuomotor.kinematics.limits import enforce_joint_limits, scale_joint_velocity
-from visuomotor.kinematics.nullspace import dls_projector, exact_projector, leakage
+from visuomotor.kinematics.nullspace import dls_projector, leakage
+from visuomotor.robots.serial import manipulability_gradient_from_jacobian
 from visuomotor.spatial import twist_transform
 
 FloatArray = NDArray[np.float64]
@@ -71,16 +72,13 @@ class EyeInHandController:
 
     def command(self, q: FloatArray, v_c: FloatArray, dt: float) -> JointCommand:
         """Joint velocities (rad/s) realising camera twist ``v_c`` (camera frame) from configuration ``q``."""
-        from visuomotor.robots.serial import manipulability_from_jacobian, manipulability_gradient_from_jacobian
-
         ks = self.robot.kinematics(q)
         J_e = ks.J_flange
-        qd = damped_pinv(J_e, self.damping, self.damping_mode) @ (self.eVc @ v_c)
-        w = manipulability_from_jacobian(ks.J_world)
+        qd, P_exact, w = dls_solve_and_projector(J_e, self.eVc @ v_c, self.damping, self.damping_mode)
         leak = 0.0
         if self.null_space_gain > 0.0:
             qd0 = self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
-            P = exact_projector(J_e) if self.projector == "exact" else dls_projector(J_e, self.damping)
+            P = P_exact if self.projector == "exact" else dls_projector(J_e, self.damping)
             qd = qd + P @ qd0
             leak = leakage(J_e, P, qd0)
         qd, scale = scale_joint_velocity(qd, self.robot.qd_max)

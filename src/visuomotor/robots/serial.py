@@ -41,8 +41,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from visuomotor._jit import jit
 
 FloatArray = NDArray[np.float64]
 Convention = Literal["dh", "mdh"]
@@ -57,26 +61,6 @@ _RIGID_TOL = 1e-6
 # cyclic index permutations for cross products: (a × b)_k = a_{k+1} b_{k+2} − a_{k+2} b_{k+1}
 _ROT1 = np.array([1, 2, 0])
 _ROT2 = np.array([2, 0, 1])
-# For G = [Jv | z | Kv | Kω] (n × 12), the three row-wise cross products a = Jv × Kv, b = Kv × z, c = z × Kω
-# as [a | b | c] = G[:, _X1] * G[:, _Y2] − G[:, _X2] * G[:, _Y1]  (n × 9).
-_X_COLS = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])
-_Y_COLS = np.array([6, 7, 8, 3, 4, 5, 9, 10, 11])
-_X1 = _X_COLS.reshape(3, 3)[:, _ROT1].ravel()
-_X2 = _X_COLS.reshape(3, 3)[:, _ROT2].ravel()
-_Y1 = _Y_COLS.reshape(3, 3)[:, _ROT1].ravel()
-_Y2 = _Y_COLS.reshape(3, 3)[:, _ROT2].ravel()
-_TRIANGLES: dict[int, FloatArray] = {}
-
-
-def _triangles(n: int) -> FloatArray:
-    """(3, n, n) summation matrices [i ≥ j, i < j, i > j] (row j, column i), cached per n."""
-    T = _TRIANGLES.get(n)
-    if T is None:
-        j, i = np.indices((n, n))
-        T = np.stack((i >= j, i < j, i > j)).astype(float)
-        T.setflags(write=False)
-        _TRIANGLES[n] = T
-    return T
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -217,25 +201,47 @@ def manipulability_and_gradient_from_jacobian(
     Returns ``(0.0, zeros)`` — never NaN — when ``w < eps`` or :math:`JJ^\top` is numerically singular: at a
     singularity ``w`` has a kink and no gradient.
     """
-    J = _as_jacobian(J_world)
+    J = np.ascontiguousarray(_as_jacobian(J_world))
+    w, g = _w_and_gradient(J, float(eps))
+    return float(w), g
+
+
+@jit
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@jit
+def _w_and_gradient(J: FloatArray, eps: float) -> tuple[float, FloatArray]:
+    """Compiled kernel of :func:`manipulability_and_gradient_from_jacobian` (prefix/suffix-sum form)."""
     n = J.shape[1]
-    Jt = J.T  # (n, 6): row i is the column J_i = [Jv_i, z_i]
-    M = J @ Jt if n >= 6 else Jt @ J
-    detM = float(np.linalg.det(M))
+    M = J @ J.T if n >= 6 else J.T @ J
+    detM = np.linalg.det(M)
+    grad = np.zeros(n)
     if not detM > eps * eps:  # singular (or NaN): no gradient
-        return (float(np.sqrt(detM)) if detM > 0.0 else 0.0), np.zeros(n)
-    w = float(np.sqrt(detM))
-    try:
-        # K = (J⁺)ᵀ: (JJᵀ)⁻¹J for n ≥ 6, J(JᵀJ)⁻¹ = ((JᵀJ)⁻¹Jᵀ)ᵀ for n < 6
-        K = np.linalg.solve(M, J) if n >= 6 else np.linalg.solve(M, Jt).T
-    except np.linalg.LinAlgError:  # pragma: no cover - excluded by the determinant test
-        return w, np.zeros(n)
-    G = np.concatenate((J, K)).T  # (n, 12): [Jv | z | Kv | Kω]
-    R = G.take(_X1, 1) * G.take(_Y2, 1) - G.take(_X2, 1) * G.take(_Y1, 1)  # (n, 9): [a | b | c]
-    # P[0] = Σ_{i≥j} a_i,  P[1] = Σ_{i<j} b_i,  P[2] = Σ_{i>j} c_i   (each (n, 3), row j)
-    P = np.matmul(_triangles(n), R.reshape(n, 3, 3).transpose(1, 0, 2))
-    F = np.concatenate((P[1], P[0] + P[2]), axis=1)  # paired with [Jv_j | z_j]
-    return w, w * np.einsum("ij,ij->i", Jt, F)
+        return (math.sqrt(detM) if detM > 0.0 else 0.0), grad
+    w = math.sqrt(detM)
+    K = np.linalg.solve(M, J) if n >= 6 else np.ascontiguousarray(np.linalg.solve(M, np.ascontiguousarray(J.T)).T)
+    a = np.empty((n, 3))
+    b = np.empty((n, 3))
+    c = np.empty((n, 3))
+    for i in range(n):
+        Jv, z, Kv, Kw = J[:3, i].copy(), J[3:, i].copy(), K[:3, i].copy(), K[3:, i].copy()
+        a[i] = _cross(Jv, Kv)
+        b[i] = _cross(Kv, z)
+        c[i] = _cross(z, Kw)
+    suffix_a = np.zeros(3)  # Σ_{i ≥ j} a_i
+    suffix_c = np.zeros(3)  # Σ_{i > j} c_i
+    for j in range(n - 1, -1, -1):
+        suffix_a += a[j]
+        grad[j] = J[3, j] * (suffix_a[0] + suffix_c[0]) + J[4, j] * (suffix_a[1] + suffix_c[1]) \
+            + J[5, j] * (suffix_a[2] + suffix_c[2])
+        suffix_c += c[j]
+    prefix_b = np.zeros(3)  # Σ_{i < j} b_i
+    for j in range(n):
+        grad[j] += J[0, j] * prefix_b[0] + J[1, j] * prefix_b[1] + J[2, j] * prefix_b[2]
+        prefix_b += b[j]
+    return w, w * grad
 
 
 def manipulability_gradient_from_jacobian(J_world: ArrayLike, eps: float = MANIPULABILITY_EPS) -> FloatArray:

@@ -22,7 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from visuomotor._jit import jit
 from visuomotor.servo.gain import ConstantGain, Gain, GainNorm, gain_argument
+from visuomotor.spatial import inverse
 
 FloatArray = NDArray[np.float64]
 
@@ -61,12 +63,10 @@ class Measurement:
         """Estimated pose of the current camera in the desired camera frame, ``c*Mc = c*Mo · (cMo)⁻¹``."""
         if self.cMo is None or self.cdMo is None:
             raise FeaturesUnavailable("this law needs the pose estimate cMo and the desired pose cdMo")
-        from visuomotor.spatial import inverse
-
         return self.cdMo @ inverse(self.cMo)
 
     def validate(self) -> None:
-        """Raise :class:`FeaturesUnavailable` if the features cannot drive a law (NaN, Z ≤ 0, shapes)."""
+        """Raise :class:`FeaturesUnavailable` if the features cannot drive a law (NaN, Z ≤ 0, shapes, collinear)."""
         if self.s.shape != self.s_star.shape or self.s.ndim != 2 or self.s.shape[1] != 2:
             raise FeaturesUnavailable(
                 f"features s {self.s.shape} and s_star {self.s_star.shape} must both have shape (N, 2)"
@@ -76,16 +76,17 @@ class Measurement:
             raise FeaturesUnavailable(f"features s need at least 3 non-collinear points, got {n}")
         if self.Z.shape != (n,) or self.Z_star.shape != (n,):
             raise FeaturesUnavailable(f"depths Z {self.Z.shape} and Z_star {self.Z_star.shape} must be ({n},)")
-        if not math.isfinite(float(self.s.sum() + self.s_star.sum())):
-            raise FeaturesUnavailable("features must be finite (got NaN or infinity)")
-        for name, pts in (("s", self.s), ("s_star", self.s_star)):
-            d = pts - pts.mean(axis=0)
-            cov = d.T @ d
-            if cov[0, 0] * cov[1, 1] - cov[0, 1] ** 2 <= 1e-12 * max(float(np.trace(cov)) ** 2, 1e-300):
-                raise FeaturesUnavailable(f"features {name} need at least 3 non-collinear points (they are collinear)")
-        zmin = min(float(self.Z.min()), float(self.Z_star.min()))
-        if not (math.isfinite(float(self.Z.sum())) and zmin > 0.0):
-            raise FeaturesUnavailable("depths Z and Z_star must be finite and > 0 m")
+        code = _validate_code(self.s, self.s_star, self.Z, self.Z_star)
+        if code:
+            raise FeaturesUnavailable(_VALIDATION_MESSAGES[code])
+
+
+_VALIDATION_MESSAGES = {
+    1: "features must be finite (got NaN or infinity)",
+    2: "depths Z and Z_star must be finite and > 0 m",
+    3: "features s need at least 3 non-collinear points (they are collinear)",
+    4: "features s_star need at least 3 non-collinear points (they are collinear)",
+}
 
 
 class ControlLaw(ABC):
@@ -157,7 +158,7 @@ class Servo:
         m.validate()
         e = self.law.error(m)
         d = self.law.direction(m, e)
-        if not np.all(np.isfinite(d)):
+        if not math.isfinite(float(d.sum())):
             raise FeaturesUnavailable(f"law {self.law.name} produced a non-finite direction")
         lam = self.gain(gain_argument(self.gain_norm, e, d))
         v = -lam * d
@@ -174,20 +175,49 @@ def saturate_twist(
 ) -> tuple[FloatArray, float]:
     """Uniformly scale ``v`` so that ``|v_i| ≤ max_linear`` (i < 3) and ``|ω_i| ≤ max_angular``."""
     ratio = 1.0
+    vl = v.tolist()
     if max_linear is not None:
-        ratio = max(ratio, float(np.max(np.abs(v[:3]))) / max_linear)
+        ratio = max(ratio, max(abs(vl[0]), abs(vl[1]), abs(vl[2])) / max_linear)
     if max_angular is not None:
-        ratio = max(ratio, float(np.max(np.abs(v[3:]))) / max_angular)
+        ratio = max(ratio, max(abs(vl[3]), abs(vl[4]), abs(vl[5])) / max_angular)
     if ratio > 1.0:
         return v / ratio, ratio
     return v, 1.0
 
 
-def pinv(A: FloatArray, threshold: float = 1e-6) -> FloatArray:
-    """SVD pseudo-inverse with singular values below ``threshold·σ_max`` treated as zero (ViSP default 1e-6)."""
+@jit
+def _pinv(A: FloatArray, threshold: float) -> FloatArray:
     U, sigma, Vt = np.linalg.svd(A, full_matrices=False)
     cutoff = threshold * sigma[0]
-    inv_s = np.zeros_like(sigma)
-    keep = sigma > cutoff
-    inv_s[keep] = 1.0 / sigma[keep]
-    return (Vt.T * inv_s) @ U.T
+    out = np.zeros((A.shape[1], A.shape[0]))
+    for k in range(sigma.shape[0]):
+        if sigma[k] > cutoff:
+            out += np.outer(Vt[k], U[:, k]) / sigma[k]
+    return out
+
+
+def pinv(A: FloatArray, threshold: float = 1e-6) -> FloatArray:
+    """SVD pseudo-inverse with singular values below ``threshold·σ_max`` treated as zero (ViSP default 1e-6)."""
+    return _pinv(np.ascontiguousarray(A, dtype=float), float(threshold))
+
+
+@jit
+def _validate_code(s: FloatArray, s_star: FloatArray, Z: FloatArray, Z_star: FloatArray) -> int:
+    """0 = fine; 1 = non-finite features; 2 = bad depth; 3 = s collinear; 4 = s* collinear."""
+    for i in range(s.shape[0]):
+        for j in range(2):
+            if not (np.isfinite(s[i, j]) and np.isfinite(s_star[i, j])):
+                return 1
+        if not (np.isfinite(Z[i]) and Z[i] > 0.0 and Z_star[i] > 0.0):
+            return 2
+    for k, pts in enumerate((s, s_star)):
+        mx, my = pts[:, 0].mean(), pts[:, 1].mean()
+        cxx = cyy = cxy = 0.0
+        for i in range(pts.shape[0]):
+            dx, dy = pts[i, 0] - mx, pts[i, 1] - my
+            cxx += dx * dx
+            cyy += dy * dy
+            cxy += dx * dy
+        if cxx * cyy - cxy * cxy <= 1e-12 * max((cxx + cyy) ** 2, 1e-300):
+            return 3 + k
+    return 0

@@ -12,6 +12,7 @@ The argument ``x`` is chosen by :data:`GainNorm` (see :func:`gain_argument`): Vi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, Union
 
@@ -60,7 +61,7 @@ class AdaptiveGain:
         a = self.at_zero - self.at_infinity
         if a < 1e-12:
             return self.at_infinity
-        return a * float(np.exp(-(self.slope_at_zero / a) * x)) + self.at_infinity
+        return a * math.exp(-(self.slope_at_zero / a) * x) + self.at_infinity
 
 
 Gain = Union[ConstantGain, AdaptiveGain]
@@ -69,7 +70,7 @@ Gain = Union[ConstantGain, AdaptiveGain]
 def gain_argument(norm: GainNorm, e: NDArray[np.float64], direction: NDArray[np.float64]) -> float:
     """Value at which the gain is evaluated: ``‖L⁺e‖∞`` (``direction`` is the law's ``L⁺e``), ``‖e‖₂`` or ``‖e‖∞``."""
     if norm == "inf_of_Lpinv_e":
-        return float(np.max(np.abs(direction)))
+        return max(abs(x) for x in direction.tolist())
     if norm == "l2_e":
         return float(np.sqrt(e @ e))
     if norm == "inf_e":

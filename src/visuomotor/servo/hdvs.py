@@ -33,7 +33,10 @@ from typing import Literal
 
 import numpy as np
 
+from visuomotor._jit import jit
+from visuomotor.features.thetau import _L_omega
 from visuomotor.servo.base import ControlLaw, FloatArray, Measurement, pinv
+from visuomotor.spatial.transforms import _thetau
 from visuomotor.servo.ibvs import INTERACTIONS, Interaction, interaction_matrix
 from visuomotor.servo.pbvs import pose_error, pose_interaction
 
@@ -81,27 +84,21 @@ class HDVS(ControlLaw):
         return L[:, :2], L[:, 2:], LP[:, :2], LP[:, 2:], e_p
 
     def direction(self, m: Measurement, e: FloatArray) -> FloatArray:
-        L_xy, L_r, L_Pxy, L_Pr, e_p = self.blocks(m)
         if self.variant != "decoupled":
+            L_xy, L_r, L_Pxy, L_Pr, e_p = self.blocks(m)
             d_img = pinv(np.hstack([L_xy, L_r]), self.pinv_threshold) @ e
             d_pose = np.linalg.solve(np.hstack([L_Pxy, L_Pr]), e_p)
             from_img = [0, 1, 3, 4] if self.variant == "as_coded" else [0, 1]
             d = d_pose.copy()
             d[from_img] = d_img[from_img]
             return d
-        A = _pinv_xy(L_xy)  # 2 × 2N, closed form
-        B = _pinv_pr(L_Pr)  # 4 × 6, closed form
-        b_xy, b_r = A @ e, B @ e_p
-        C_xy, C_r = A @ L_r, B @ L_Pxy  # 2×4, 4×2
+        L = interaction_matrix(m, self.interaction)
         if self.solve == "joint":
-            M = np.eye(6)
-            M[:2, 2:] = C_xy
-            M[2:, :2] = C_r
-            rhs = np.concatenate([b_xy, b_r])
-            try:
-                return np.linalg.solve(M, rhs)
-            except np.linalg.LinAlgError:
-                return np.linalg.lstsq(M, rhs, rcond=None)[0]
+            return _decoupled_direction(L, m.cdMc(), e)
+        L_xy, L_r, L_Pxy, L_Pr, e_p = self.blocks(m)
+        A, B = _pinv_xy(L_xy), _pinv_pr(L_Pr)
+        b_xy, b_r = A @ e, B @ e_p
+        C_xy, C_r = A @ L_r, B @ L_Pxy
         d_xy, d_r = b_xy, np.zeros(4)
         for _ in range(self.alternate_iterations):
             d_r_new = b_r - C_r @ d_xy
@@ -111,6 +108,31 @@ class HDVS(ControlLaw):
             if done:
                 break
         return np.concatenate([d_xy, d_r])
+
+
+@jit
+def _decoupled_direction(L: FloatArray, cdMc: FloatArray, e: FloatArray) -> FloatArray:
+    """Joint solution ``d`` of eqs. 2.17 + 2.20 (see the module docstring) from the point matrix ``L`` (2N×6)."""
+    R = cdMc[:3, :3].copy()
+    w = _thetau(R)
+    e_p = np.empty(6)
+    e_p[:3] = cdMc[:3, 3]
+    e_p[3:] = w
+    # L_xy⁺ of the stacked diag(−1/Zᵢ): L_xyᵀ / Σ 1/Zᵢ²
+    A = L[:, :2].T / np.sum(L[0::2, 0] ** 2)
+    # L_Pr = [[r₃, 0], [0, L_ω]] (6×4, r₃ = third column of c*Rc, a unit vector): L_Pr⁺ = [[r₃ᵀ, 0], [0, L_ω⁻¹]]
+    B = np.zeros((4, 6))
+    B[0, :3] = R[:, 2]
+    B[1:, 3:] = np.linalg.inv(_L_omega(w))
+    L_Pxy = np.zeros((6, 2))
+    L_Pxy[:3, :] = R[:, :2]
+    M = np.eye(6)
+    M[:2, 2:] = A @ np.ascontiguousarray(L[:, 2:])
+    M[2:, :2] = B @ L_Pxy
+    rhs = np.empty(6)
+    rhs[:2] = A @ e
+    rhs[2:] = B @ e_p
+    return np.linalg.solve(M, rhs)
 
 
 def _pinv_xy(L_xy: FloatArray) -> FloatArray:

@@ -212,6 +212,7 @@ class Simulation:
         k = 0
         thr = sc.stop.error_sq_below
         noise = sc.noise.pixel_std
+        max_d2 = sc.max_distance**2
         for k in range(T):
             t = k * sc.dt
             if robot is not None:
@@ -226,14 +227,14 @@ class Simulation:
             if Pc[:, 2].min() <= MIN_DEPTH:
                 status = "crashed"
                 break
-            if np.linalg.norm(cMo[:3, 3]) > sc.max_distance:
+            if cMo[0, 3] ** 2 + cMo[1, 3] ** 2 + cMo[2, 3] ** 2 > max_d2:
                 status = "diverged"
                 break
             uv, _ = self.camera.project(Pc)
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
             rec_px[k] = uv
-            visible = bool(np.all(self.camera.in_image(uv)))
+            visible = self.camera.all_in_image(uv)
             rec_vis[k] = visible
             v = np.zeros(6)
             t0 = time.perf_counter()

@@ -4,8 +4,9 @@ Notation follows ViSP: ``aMb`` is the pose of frame *b* expressed in frame *a* (
 so a point ``p_b`` in *b* maps to ``p_a = aMb @ [p_b, 1]``. A pose vector is ``(tx, ty, tz, θux, θuy, θuz)``
 in metres and radians, the rotation being a θu (Rodrigues) vector, as ``vpHomogeneousMatrix(tx, …, tuz)``.
 
-The two rotation conversions are written out (Rodrigues' formula) because they run in every control step,
-where ``scipy.spatial.transform.Rotation`` costs ~10 µs per call; the tests check them against scipy.
+The rotation conversions, the inverse and the exponential map run in every control step, where
+``scipy.spatial.transform.Rotation`` costs ~10 µs per call; they are written out and compiled
+(:mod:`visuomotor._jit`) and the tests check them against scipy.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from visuomotor._jit import jit
 
 FloatArray = NDArray[np.float64]
 
@@ -43,16 +46,60 @@ def unskew(S: ArrayLike) -> FloatArray:
     return 0.5 * np.array([S[2, 1] - S[1, 2], S[0, 2] - S[2, 0], S[1, 0] - S[0, 1]])
 
 
+@jit
+def _rodrigues(wx: float, wy: float, wz: float) -> FloatArray:
+    theta2 = wx * wx + wy * wy + wz * wz
+    if theta2 < _SMALL_ANGLE * _SMALL_ANGLE:
+        a, b = 1.0, 0.5
+    else:
+        theta = math.sqrt(theta2)
+        a, b = math.sin(theta) / theta, (1.0 - math.cos(theta)) / theta2
+    R = np.empty((3, 3))
+    R[0, 0] = 1.0 - b * (wy * wy + wz * wz)
+    R[1, 1] = 1.0 - b * (wx * wx + wz * wz)
+    R[2, 2] = 1.0 - b * (wx * wx + wy * wy)
+    R[0, 1] = -a * wz + b * wx * wy
+    R[1, 0] = a * wz + b * wx * wy
+    R[0, 2] = a * wy + b * wx * wz
+    R[2, 0] = -a * wy + b * wx * wz
+    R[1, 2] = -a * wx + b * wy * wz
+    R[2, 1] = a * wx + b * wy * wz
+    return R
+
+
 def rotation_from_thetau(thetau: ArrayLike) -> FloatArray:
     r"""Rotation matrix from a θu vector (Rodrigues):
     :math:`R = I + \frac{\sin θ}{θ}[θu]_× + \frac{1-\cos θ}{θ^2}[θu]_×^2`."""
     w = np.asarray(thetau, dtype=float)
-    theta2 = float(w @ w)
-    K = skew(w)
-    if theta2 < _SMALL_ANGLE**2:
-        return np.eye(3) + K + 0.5 * (K @ K)
-    theta = np.sqrt(theta2)
-    return np.eye(3) + (np.sin(theta) / theta) * K + ((1.0 - np.cos(theta)) / theta2) * (K @ K)
+    return _rodrigues(float(w[0]), float(w[1]), float(w[2]))
+
+
+@jit
+def _thetau(R: FloatArray) -> FloatArray:
+    cos_t = min(1.0, max(-1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
+    a = np.empty(3)
+    a[0] = 0.5 * (R[2, 1] - R[1, 2])  # sinθ·u
+    a[1] = 0.5 * (R[0, 2] - R[2, 0])
+    a[2] = 0.5 * (R[1, 0] - R[0, 1])
+    sin_t = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    theta = math.atan2(sin_t, cos_t)
+    if theta < 1e-6:
+        return a  # θu ≈ sinθ·u to second order
+    if theta < math.pi - 1e-3:
+        return (theta / sin_t) * a
+    # near π use the symmetric part B = (R + Rᵀ)/2 − cosθ I = (1 − cosθ) u uᵀ
+    B = 0.5 * (R + R.T)
+    for i in range(3):
+        B[i, i] -= cos_t
+    k = 0
+    for i in range(1, 3):
+        if B[i, i] > B[k, k]:
+            k = i
+    u = B[:, k] / math.sqrt(max(B[k, k], 1e-300))
+    u = u / math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    if u[0] * a[0] + u[1] * a[1] + u[2] * a[2] < 0.0:
+        u = -u
+    return theta * u
 
 
 def thetau_from_rotation(R: ArrayLike) -> FloatArray:
@@ -61,26 +108,7 @@ def thetau_from_rotation(R: ArrayLike) -> FloatArray:
     Uses the antisymmetric part away from θ = π and the symmetric part near π (where ``sin θ → 0``), the axis
     sign being fixed by the antisymmetric part when it is informative.
     """
-    R = np.asarray(R, dtype=float)
-    r = R.tolist()
-    cos_t = min(1.0, max(-1.0, 0.5 * (r[0][0] + r[1][1] + r[2][2] - 1.0)))
-    ax, ay, az = 0.5 * (r[2][1] - r[1][2]), 0.5 * (r[0][2] - r[2][0]), 0.5 * (r[1][0] - r[0][1])  # sinθ·u
-    sin_t = math.sqrt(ax * ax + ay * ay + az * az)
-    theta = math.atan2(sin_t, cos_t)
-    if theta < 1e-6:
-        return np.array([ax, ay, az])  # θu ≈ sinθ·u to second order
-    if theta < math.pi - 1e-3:
-        k = theta / sin_t
-        return np.array([k * ax, k * ay, k * az])
-    # Near π use the symmetric part B = (R + Rᵀ)/2 − cosθ I = (1 − cosθ) u uᵀ.
-    a = np.array([ax, ay, az])
-    B = 0.5 * (R + R.T) - cos_t * np.eye(3)
-    i = int(np.argmax(np.diag(B)))
-    u = B[:, i] / math.sqrt(max(B[i, i], 1e-300))
-    u /= np.linalg.norm(u)
-    if float(u @ a) < 0.0:
-        u = -u
-    return theta * u
+    return _thetau(np.asarray(R, dtype=float)[:3, :3])
 
 
 def homogeneous(R: ArrayLike | None = None, t: ArrayLike | None = None) -> FloatArray:
@@ -105,15 +133,22 @@ def pose_to_vector(T: ArrayLike) -> FloatArray:
     return np.concatenate([T[:3, 3], thetau_from_rotation(T[:3, :3])])
 
 
+@jit
+def _inverse(T: FloatArray) -> FloatArray:
+    Ti = np.empty((4, 4))
+    for i in range(3):
+        for j in range(3):
+            Ti[i, j] = T[j, i]
+    for i in range(3):
+        Ti[i, 3] = -(T[0, i] * T[0, 3] + T[1, i] * T[1, 3] + T[2, i] * T[2, 3])
+    Ti[3, 0] = Ti[3, 1] = Ti[3, 2] = 0.0
+    Ti[3, 3] = 1.0
+    return Ti
+
+
 def inverse(T: ArrayLike) -> FloatArray:
     """Inverse of a rigid transform: ``bMa = inverse(aMb)``."""
-    T = np.asarray(T, dtype=float)
-    Ti = np.empty((4, 4))
-    Rt = T[:3, :3].T
-    Ti[:3, :3] = Rt
-    Ti[:3, 3] = -Rt @ T[:3, 3]
-    Ti[3] = (0.0, 0.0, 0.0, 1.0)
-    return Ti
+    return _inverse(np.asarray(T, dtype=float))
 
 
 def twist_transform(aMb: ArrayLike) -> FloatArray:
@@ -132,14 +167,10 @@ def twist_transform(aMb: ArrayLike) -> FloatArray:
     return V
 
 
-def exp_map(twist: ArrayLike, dt: float) -> FloatArray:
-    r"""SE(3) exponential of a constant body twist applied for ``dt`` seconds (ViSP ``vpExponentialMap::direct``).
-
-    With ``v`` and ``ω`` expressed in the moving frame, ``wMc(t+dt) = wMc(t) @ exp_map((v, ω), dt)``. For
-    ``φ = ω dt`` and ``θ = ‖φ‖``:  ``R = exp([φ]×)`` and ``t = V v dt`` with
-    :math:`V = I + \frac{1-\cos θ}{θ^2}[φ]_× + \frac{θ-\sin θ}{θ^3}[φ]_×^2`.
-    """
-    vx, vy, vz, wx, wy, wz = (float(c) * dt for c in twist)
+@jit
+def _exp_map(xi: FloatArray, dt: float) -> FloatArray:
+    vx, vy, vz = xi[0] * dt, xi[1] * dt, xi[2] * dt
+    wx, wy, wz = xi[3] * dt, xi[4] * dt, xi[5] * dt
     theta2 = wx * wx + wy * wy + wz * wz
     if theta2 < 1e-16:
         a, b, c = 1.0, 0.5, 1.0 / 6.0
@@ -147,18 +178,31 @@ def exp_map(twist: ArrayLike, dt: float) -> FloatArray:
         theta = math.sqrt(theta2)
         st, ct = math.sin(theta), math.cos(theta)
         a, b, c = st / theta, (1.0 - ct) / theta2, (theta - st) / (theta2 * theta)
-    # K = [φ]×, K² = φφᵀ − θ² I
+    # K = [φ]×, K² = φφᵀ − θ² I; R = I + aK + bK², V = I + bK + cK²
+    T = np.zeros((4, 4))
+    k2 = np.empty((3, 3))
+    k2[0, 0], k2[1, 1], k2[2, 2] = -(wy * wy + wz * wz), -(wx * wx + wz * wz), -(wx * wx + wy * wy)
+    k2[0, 1] = k2[1, 0] = wx * wy
+    k2[0, 2] = k2[2, 0] = wx * wz
+    k2[1, 2] = k2[2, 1] = wy * wz
     K = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-    K2 = np.array(
-        [
-            [-(wy * wy + wz * wz), wx * wy, wx * wz],
-            [wx * wy, -(wx * wx + wz * wz), wy * wz],
-            [wx * wz, wy * wz, -(wx * wx + wy * wy)],
-        ]
-    )
-    T = np.empty((4, 4))
-    T[:3, :3] = _I3 + a * K + b * K2
-    V = _I3 + b * K + c * K2
-    T[:3, 3] = V @ np.array([vx, vy, vz])
-    T[3] = (0.0, 0.0, 0.0, 1.0)
+    V = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            eye = 1.0 if i == j else 0.0
+            T[i, j] = eye + a * K[i, j] + b * k2[i, j]
+            V[i, j] = eye + b * K[i, j] + c * k2[i, j]
+    for i in range(3):
+        T[i, 3] = V[i, 0] * vx + V[i, 1] * vy + V[i, 2] * vz
+    T[3, 3] = 1.0
     return T
+
+
+def exp_map(twist: ArrayLike, dt: float) -> FloatArray:
+    r"""SE(3) exponential of a constant body twist applied for ``dt`` seconds (ViSP ``vpExponentialMap::direct``).
+
+    With ``v`` and ``ω`` expressed in the moving frame, ``wMc(t+dt) = wMc(t) @ exp_map((v, ω), dt)``. For
+    ``φ = ω dt`` and ``θ = ‖φ‖``:  ``R = exp([φ]×)`` and ``t = V v dt`` with
+    :math:`V = I + \frac{1-\cos θ}{θ^2}[φ]_× + \frac{θ-\sin θ}{θ^3}[φ]_×^2`.
+    """
+    return _exp_map(np.asarray(twist, dtype=float), float(dt))

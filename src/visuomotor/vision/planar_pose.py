@@ -15,15 +15,17 @@ here, which is what makes PBVS-type laws sensitive to calibration.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
-from visuomotor.camera.pinhole import project_points
-from visuomotor.features import point_interaction
-from visuomotor.spatial import exp_map, homogeneous
+from visuomotor._jit import jit
+from visuomotor.features.point import _point_interaction
+from visuomotor.spatial import homogeneous
+from visuomotor.spatial.transforms import _exp_map
 
 FloatArray = NDArray[np.float64]
-_RIDGE = 1e-12 * np.eye(6)
 
 
 class PoseEstimationError(ValueError):
@@ -61,25 +63,49 @@ def homography_pose(s: FloatArray, points_o: FloatArray) -> FloatArray:
     return homogeneous(R, t)
 
 
+@jit
+def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol: float) -> tuple[FloatArray, float, bool]:
+    n = P.shape[0]
+    target = s.ravel()
+    xy = np.empty((n, 2))
+    Z = np.empty(n)
+    for _ in range(iterations):
+        for i in range(n):
+            X = cMo[0, 0] * P[i, 0] + cMo[0, 1] * P[i, 1] + cMo[0, 2] * P[i, 2] + cMo[0, 3]
+            Y = cMo[1, 0] * P[i, 0] + cMo[1, 1] * P[i, 1] + cMo[1, 2] * P[i, 2] + cMo[1, 3]
+            Z[i] = cMo[2, 0] * P[i, 0] + cMo[2, 1] * P[i, 1] + cMo[2, 2] * P[i, 2] + cMo[2, 3]
+            if Z[i] <= 0.0:
+                return cMo, np.inf, False
+            xy[i, 0], xy[i, 1] = X / Z[i], Y / Z[i]
+        r = xy.ravel() - target
+        L = _point_interaction(xy, Z)
+        A = L.T @ L
+        for k in range(6):
+            A[k, k] += 1e-12
+        v = np.linalg.solve(A, L.T @ r)
+        cMo = _exp_map(v, 1.0) @ cMo  # camera moved by −v: cMo ← exp(−v)⁻¹·cMo = exp(v)·cMo
+        if v @ v < tol:
+            break
+    sq = 0.0
+    for i in range(n):
+        X = cMo[0, 0] * P[i, 0] + cMo[0, 1] * P[i, 1] + cMo[0, 2] * P[i, 2] + cMo[0, 3]
+        Y = cMo[1, 0] * P[i, 0] + cMo[1, 1] * P[i, 1] + cMo[1, 2] * P[i, 2] + cMo[1, 3]
+        Zi = cMo[2, 0] * P[i, 0] + cMo[2, 1] * P[i, 1] + cMo[2, 2] * P[i, 2] + cMo[2, 3]
+        if Zi <= 0.0:
+            return cMo, np.inf, False
+        sq += (X / Zi - s[i, 0]) ** 2 + (Y / Zi - s[i, 1]) ** 2
+    return cMo, math.sqrt(sq / (2 * n)), True
+
+
 def refine_pose(
     s: FloatArray, points_o: FloatArray, cMo: FloatArray, iterations: int = 20, tol: float = 1e-12
 ) -> tuple[FloatArray, float]:
     """Gauss–Newton refinement of ``cMo``; returns ``(cMo, residual RMS in normalized units)``."""
-    cMo = np.array(cMo, dtype=float)
-    target = s.ravel()
-    for _ in range(iterations):
-        xy, Z = project_points(cMo, points_o)
-        if Z.min() <= 0.0:
-            raise PoseEstimationError("pose refinement put the target behind the camera")
-        r = xy.ravel() - target
-        L = point_interaction(xy, Z)
-        v = np.linalg.solve(L.T @ L + _RIDGE, L.T @ r)
-        cMo = exp_map(v, 1.0) @ cMo  # camera moved by −v: cMo ← exp(−v)⁻¹·cMo = exp(v)·cMo
-        if float(v @ v) < tol:
-            break
-    xy, _ = project_points(cMo, points_o)
-    r = xy.ravel() - target
-    return cMo, float(np.sqrt(np.mean(r * r)))
+    out, rms, ok = _refine(np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(points_o, dtype=float),
+                           np.array(cMo, dtype=float), int(iterations), float(tol))
+    if not ok:
+        raise PoseEstimationError("pose refinement put the target behind the camera")
+    return out, rms
 
 
 def estimate_pose(
