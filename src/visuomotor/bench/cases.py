@@ -180,7 +180,7 @@ def case3_cases(quick: bool) -> list[Case]:
             "target": {"tag_size": 0.12, "motion": {"type": "second_arm", "robot": "panda",
                                                     "amplitude": [0.35, 0.25, 0.3, 0.3, 0.35, 0.3, 0.5],
                                                     "frequency": 0.04}},
-            "robot": {"name": "panda", "null_space": {"enabled": ns, "gain": 1.0}},
+            "robot": {"name": "panda", "null_space": {"enabled": ns}},
             "initial": {"cMo": [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
             "noise": {"pixel_std": 0.5}, "max_iterations": 400 if quick else 1000,
         }

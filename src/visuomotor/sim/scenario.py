@@ -129,8 +129,11 @@ class DLSConfig(_Strict):
 
 
 class NullSpaceConfig(_Strict):
+    """Manipulability secondary task ``q̇0 = gain·∂w/∂q`` (eq. 2.25); the thesis gives no value for k0. With
+    ``‖∂w/∂q‖ ≈ 0.05`` on the Panda, 10 asks for ~0.5 rad/s before projection (the velocity limits still apply)."""
+
     enabled: bool = True
-    gain: float = Field(1.0, ge=0.0, le=1e3)
+    gain: float = Field(10.0, ge=0.0, le=1e3)
     projector: Literal["exact", "dls"] = "exact"
 
 
