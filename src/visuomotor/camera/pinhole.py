@@ -137,6 +137,11 @@ class PinholeCamera:
         P = np.ascontiguousarray(points_c, dtype=float).reshape(-1, 3)
         return _project(P, *self._params)
 
+    def project_from_pose(self, cMo: FloatArray, points_o: FloatArray) -> tuple[FloatArray, float]:
+        """Object points ``(N, 3)`` seen from ``cMo`` → ``(pixels (N, 2), smallest depth Z in m)`` (hot path)."""
+        return _project_pose(np.ascontiguousarray(cMo, dtype=float), np.ascontiguousarray(points_o, dtype=float),
+                             *self._params)
+
     def in_image(self, uv: ArrayLike, margin: float = 0.0) -> NDArray[np.bool_]:
         """Which pixels lie inside the image with at least ``margin`` pixels to the border (NaN → False)."""
         uv = np.asarray(uv, dtype=float).reshape(-1, 2)
@@ -217,6 +222,18 @@ def _project(P: FloatArray, px: float, py: float, u0: float, v0: float, code: in
             x, y = _distort(P[i, 0] / Z[i], P[i, 1] / Z[i], code, c)
             uv[i, 0], uv[i, 1] = u0 + px * x, v0 + py * y
     return uv, Z
+
+
+@jit
+def _project_pose(
+    cMo: FloatArray, P: FloatArray, px: float, py: float, u0: float, v0: float, code: int, c: FloatArray
+) -> tuple[FloatArray, float]:
+    Pc = P @ cMo[:3, :3].T
+    for i in range(P.shape[0]):
+        for j in range(3):
+            Pc[i, j] += cMo[j, 3]
+    uv, Z = _project(Pc, px, py, u0, v0, code, c)
+    return uv, Z.min()
 
 
 @jit

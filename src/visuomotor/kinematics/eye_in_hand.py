@@ -70,9 +70,12 @@ class EyeInHandController:
     def __post_init__(self) -> None:
         self.eVc = twist_transform(self.eMc)
 
-    def command(self, q: FloatArray, v_c: FloatArray, dt: float) -> JointCommand:
-        """Joint velocities (rad/s) realising camera twist ``v_c`` (camera frame) from configuration ``q``."""
-        ks = self.robot.kinematics(q)
+    def command(self, q: FloatArray, v_c: FloatArray, dt: float, kinematics: _Kin | None = None) -> JointCommand:
+        """Joint velocities (rad/s) realising camera twist ``v_c`` (camera frame) from configuration ``q``.
+
+        ``kinematics`` may pass ``robot.kinematics(q)`` when the caller has already computed it.
+        """
+        ks = self.robot.kinematics(q) if kinematics is None else kinematics
         J_e = ks.J_flange
         qd, P_exact, w = dls_solve_and_projector(J_e, self.eVc @ v_c, self.damping, self.damping_mode)
         leak = 0.0

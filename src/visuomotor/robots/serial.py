@@ -58,9 +58,6 @@ MANIPULABILITY_EPS = 1e-12
 
 _RIGID_TOL = 1e-6
 
-# cyclic index permutations for cross products: (a × b)_k = a_{k+1} b_{k+2} − a_{k+2} b_{k+1}
-_ROT1 = np.array([1, 2, 0])
-_ROT2 = np.array([2, 0, 1])
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -312,7 +309,6 @@ class SerialChain:
     _trig_scale: FloatArray = field(init=False, repr=False)  # (n, 3)
     _trig_shift: FloatArray = field(init=False, repr=False)  # (n, 3)
     _flange_eff: FloatArray = field(init=False, repr=False)
-    _scan_offsets: tuple[int, ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.convention not in ("dh", "mdh"):
@@ -374,18 +370,12 @@ class SerialChain:
         trig_scale = np.tile([1.0, 1.0, 0.0], (n, 1))
         off = values["theta_offset"]
         trig_shift = np.stack((off, off - 0.5 * np.pi, np.zeros(n)), axis=1)
-        offsets = []
-        k = 1
-        while k < n:
-            offsets.append(k)
-            k *= 2
         for arr in (basis, trig_scale, trig_shift, flange_eff):
             arr.setflags(write=False)
         object.__setattr__(self, "_basis", basis)
         object.__setattr__(self, "_trig_scale", trig_scale)
         object.__setattr__(self, "_trig_shift", trig_shift)
         object.__setattr__(self, "_flange_eff", flange_eff)
-        object.__setattr__(self, "_scan_offsets", tuple(offsets))
 
     # ---------------------------------------------------------------------------------------------------
     @property
@@ -406,31 +396,15 @@ class SerialChain:
     def _frames(self, q: ArrayLike) -> FloatArray:
         """World poses, shape ``(n+1, 4, 4)``: joint frames 1…n, then the flange."""
         q = self.validate_q(q)
-        n = q.shape[0]
-        trig = np.cos(q[:, None] * self._trig_scale + self._trig_shift)  # (n, 3): cos θ, sin θ, 1
-        X = np.empty((n + 1, 4, 4))
-        L = X[:n]
-        np.matmul(trig[:, None, :], self._basis, out=L.reshape(n, 1, 16))  # link transforms (base folded in)
-        # prefix products X_i = X_0 … X_i by a Hillis–Steele scan (⌈log2 n⌉ batched matmuls)
-        for k in self._scan_offsets:
-            L[k:] = np.matmul(L[:-k], L[k:])
-        X[n] = L[n - 1] @ self._flange_eff
-        return X
+        return _chain_frames(q, self._trig_scale, self._trig_shift, self._basis, self._flange_eff)
 
     @staticmethod
     def _world_jacobian(X: FloatArray) -> FloatArray:
-        n = X.shape[0] - 1
-        z = X[:n, :3, 2]
-        r = X[n, :3, 3] - X[:n, :3, 3]
-        J = np.empty((6, n))
-        J[:3] = (z.take(_ROT1, 1) * r.take(_ROT2, 1) - z.take(_ROT2, 1) * r.take(_ROT1, 1)).T
-        J[3:] = z.T
-        return J
+        return _world_jacobian_kernel(X)
 
     @staticmethod
     def _to_flange(J: FloatArray, wMf: FloatArray) -> FloatArray:
-        n = J.shape[1]
-        return np.matmul(wMf[:3, :3].T, J.reshape(2, 3, n)).reshape(6, n)
+        return _to_flange_kernel(J, wMf)
 
     def fk(self, q: ArrayLike) -> FloatArray:
         """Flange pose ``wMf = wMb · Π_i {}^{i-1}T_i(q_i) · flange`` (4×4) for joint angles ``q`` (rad)."""
@@ -456,9 +430,9 @@ class SerialChain:
     def kinematics(self, q: ArrayLike) -> KinematicState:
         """Flange pose and both Jacobians from a single forward-kinematics pass (the per-control-step call)."""
         X = self._frames(q)
+        J = _world_jacobian_kernel(X)
         wMf = X[-1]
-        J = self._world_jacobian(X)
-        return KinematicState(wMf, J, self._to_flange(J, wMf))
+        return KinematicState(wMf, J, _to_flange_kernel(J, wMf))
 
     def manipulability(self, q: ArrayLike) -> float:
         r"""Yoshikawa manipulability :math:`w = \sqrt{\det(JJ^\top)}` at ``q`` (frame-invariant)."""
@@ -496,3 +470,48 @@ class SerialChain:
         """A copy with another last-joint-to-flange transform (e.g. a tool)."""
         return replace(self, flange=flange)
 
+
+
+# ---------------------------------------------------------------------------------------------------------
+# compiled kernels of the hot path (see visuomotor._jit)
+# ---------------------------------------------------------------------------------------------------------
+@jit
+def _chain_frames(
+    q: FloatArray, trig_scale: FloatArray, trig_shift: FloatArray, basis: FloatArray, flange_eff: FloatArray
+) -> FloatArray:
+    """Joint frames and flange pose: link_i = cos θ_i·Wc_i + sin θ_i·Ws_i + W1_i, chained from the base."""
+    n = q.shape[0]
+    X = np.empty((n + 1, 4, 4))
+    prev = np.eye(4)
+    for i in range(n):
+        c0 = math.cos(q[i] * trig_scale[i, 0] + trig_shift[i, 0])
+        c1 = math.cos(q[i] * trig_scale[i, 1] + trig_shift[i, 1])
+        c2 = math.cos(q[i] * trig_scale[i, 2] + trig_shift[i, 2])
+        link = (c0 * basis[i, 0] + c1 * basis[i, 1] + c2 * basis[i, 2]).reshape(4, 4)
+        prev = prev @ link
+        X[i] = prev
+    X[n] = prev @ flange_eff
+    return X
+
+
+@jit
+def _world_jacobian_kernel(X: FloatArray) -> FloatArray:
+    n = X.shape[0] - 1
+    J = np.empty((6, n))
+    for i in range(n):
+        zx, zy, zz = X[i, 0, 2], X[i, 1, 2], X[i, 2, 2]
+        rx, ry, rz = X[n, 0, 3] - X[i, 0, 3], X[n, 1, 3] - X[i, 1, 3], X[n, 2, 3] - X[i, 2, 3]
+        J[0, i] = zy * rz - zz * ry
+        J[1, i] = zz * rx - zx * rz
+        J[2, i] = zx * ry - zy * rx
+        J[3, i], J[4, i], J[5, i] = zx, zy, zz
+    return J
+
+
+@jit
+def _to_flange_kernel(J: FloatArray, wMf: FloatArray) -> FloatArray:
+    Rt = np.ascontiguousarray(wMf[:3, :3].T)
+    out = np.empty_like(J)
+    out[:3] = Rt @ np.ascontiguousarray(J[:3])
+    out[3:] = Rt @ np.ascontiguousarray(J[3:])
+    return out

@@ -197,6 +197,7 @@ class Simulation:
             rec_w = np.zeros(T)
             rec_leak = np.zeros(T)
             q = self.q0.copy()
+            qd_lim, q_lo, q_hi = robot.qd_max * (1 + 1e-9), robot.q_min - 1e-9, robot.q_max + 1e-9
         wMc = self.wMc0.copy()
         s_star, Z_star, cdMo_est = self.s_star, self.Z_star, self.cdMo_est
         self.servo.reset()
@@ -216,21 +217,20 @@ class Simulation:
         for k in range(T):
             t = k * sc.dt
             if robot is not None:
-                ks_wMf = robot.fk(q)
-                wMc = ks_wMf @ self.eMc
+                ks = robot.kinematics(q)
+                wMc = ks.wMf @ self.eMc
                 rec_q[k] = q
             wMo = self.target.wMo(t)
             cMo = inverse(wMc) @ wMo
             rec_wMc[k] = wMc
             rec_cMo[k] = cMo
-            Pc = self.points @ cMo[:3, :3].T + cMo[:3, 3]
-            if Pc[:, 2].min() <= MIN_DEPTH:
+            uv, zmin = self.camera.project_from_pose(cMo, self.points)
+            if zmin <= MIN_DEPTH:
                 status = "crashed"
                 break
             if cMo[0, 3] ** 2 + cMo[1, 3] ** 2 + cMo[2, 3] ** 2 > max_d2:
                 status = "diverged"
                 break
-            uv, _ = self.camera.project(Pc)
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
             rec_px[k] = uv
@@ -254,7 +254,7 @@ class Simulation:
                         cMo_est = cMo.copy()
                         cMo_est[:3, 3] *= sc.depth_scale
                     cMo_prev = cMo_est
-                    Z = (self.points_believed @ cMo_est[:3, :3].T + cMo_est[:3, 3])[:, 2]
+                    Z = self.points_believed @ cMo_est[2, :3] + cMo_est[2, 3]
                     if not guard_done:
                         cdMo_est, perm, guard_flipped = choose_goal(cMo_est, cdMo_est, self.points_believed)
                         s_star, Z_star = s_star[perm], Z_star[perm]
@@ -277,14 +277,14 @@ class Simulation:
             else:
                 lost_run = 0
             if robot is not None:
-                cmd = self.controller.command(q, v, sc.dt)  # type: ignore[union-attr]
+                cmd = self.controller.command(q, v, sc.dt, kinematics=ks)  # type: ignore[union-attr]
                 rec_qd[k] = cmd.qd
                 rec_w[k] = cmd.manipulability
                 rec_leak[k] = cmd.leakage
                 clamped_steps += int(np.any(cmd.clamped))
                 vel_scaled_steps += int(cmd.velocity_scale > 1.0)
                 q = q + cmd.qd * sc.dt
-                if np.any(np.abs(cmd.qd) > robot.qd_max * (1 + 1e-9)) or np.any(robot.limit_violation(q) > 1e-9):
+                if ((np.abs(cmd.qd) > qd_lim).any() or (q < q_lo).any() or (q > q_hi).any()):
                     jl_violations += 1
             rec_time[k] = (time.perf_counter() - t0) * 1e6
             rec_v[k] = v

@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from visuomotor.spatial import inverse, pose_from_vector, thetau_from_rotation
 
 if TYPE_CHECKING:
     from visuomotor.sim.loop import RunResult, Simulation
@@ -34,14 +33,13 @@ def summarize(result: "RunResult", sim: "Simulation", **extra: Any) -> dict[str,
     """Summary dictionary of a finished run (``run.json["summary"]`` and one bench record)."""
     sc = sim.sc
     n = result.wMc.shape[0]
-    pos_err = np.zeros(n)
-    rot_err = np.zeros(n)
-    for k in range(n):
-        wMc = result.wMc[k]
-        wMcd = sim.target.wMo(k * sc.dt) @ inverse(sim.cdMo)
-        cdMc = inverse(wMcd) @ wMc
-        pos_err[k] = np.linalg.norm(cdMc[:3, 3])
-        rot_err[k] = np.rad2deg(np.linalg.norm(thetau_from_rotation(cdMc[:3, :3])))
+    # true c*Mc = c*Mo·(cMo)⁻¹ with the recorded true cMo (also right for a moving target)
+    R, t = result.cMo[:, :3, :3], result.cMo[:, :3, 3]
+    Rd, td = sim.cdMo[:3, :3], sim.cdMo[:3, 3]
+    pos = td[None, :] - np.einsum("ij,kjl,kl->ki", Rd, R, t)  # c*t_c = t* − R* Rᵀ t
+    pos_err = np.linalg.norm(pos, axis=1)
+    cos_angle = 0.5 * (np.einsum("ij,kij->k", Rd, R) - 1.0)  # tr(R* Rᵀ) = Σ R*_ij R_ij
+    rot_err = np.rad2deg(np.arccos(np.clip(cos_angle, -1.0, 1.0)))
     err = result.error
     finite = np.isfinite(err).all(axis=1)
     pix_err = result.pixels - result.desired_pixels[None]

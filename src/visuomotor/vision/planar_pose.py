@@ -98,9 +98,13 @@ def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol:
 
 
 def refine_pose(
-    s: FloatArray, points_o: FloatArray, cMo: FloatArray, iterations: int = 20, tol: float = 1e-12
+    s: FloatArray, points_o: FloatArray, cMo: FloatArray, iterations: int = 20, tol: float = 1e-10
 ) -> tuple[FloatArray, float]:
-    """Gauss–Newton refinement of ``cMo``; returns ``(cMo, residual RMS in normalized units)``."""
+    """Gauss–Newton refinement of ``cMo``; returns ``(cMo, residual RMS in normalized units)``.
+
+    Stops when the update ``‖v‖² < tol`` (default: steps below 10 µm / 10 µrad, far below the pose error that
+    pixel noise causes; with noisy corners Gauss–Newton converges linearly, so a tighter tolerance only costs
+    iterations)."""
     out, rms, ok = _refine(np.ascontiguousarray(s, dtype=float), np.ascontiguousarray(points_o, dtype=float),
                            np.array(cMo, dtype=float), int(iterations), float(tol))
     if not ok:
