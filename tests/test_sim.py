@@ -113,3 +113,33 @@ def test_run_json_schema():
     it = d["iterations"]
     n = r.summary["iterations"] + 1
     assert len(it["error"]) == n and np.asarray(it["camera_pose_wMc"]).shape == (n, 6)
+
+
+def test_desired_features_as_a_teach_image():
+    from visuomotor.camera import PinholeCamera
+    from visuomotor.spatial import pose_from_vector
+
+    cam = PinholeCamera(800, 800, 320, 240)
+    h = 0.1
+    P = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]])
+    T = pose_from_vector([0.02, -0.01, 0.7, 0.0, 0.1, 0.2])
+    uv, _ = cam.project(P @ T[:3, :3].T + T[:3, 3])
+    r = simulate(scenario_from_dict({**BASE, "desired": {"features": uv.tolist()}, "miscalibration": {"fraction": 0.1},
+                                     "stop": {"error_sq_below": 1e-10}, "max_iterations": 3000}))
+    assert r.summary["converged"] and r.summary["final_position_error_m"] < 1e-3
+    with pytest.raises(ScenarioError, match="exactly one of cdMo"):
+        scenario_from_dict({**BASE, "desired": {"cdMo": [0, 0, 1, 0, 0, 0], "features": uv.tolist()}})
+    with pytest.raises(ScenarioError, match="one \\[u, v\\] per target point"):
+        scenario_from_dict({**BASE, "desired": {"features": uv[:3].tolist()}})
+
+
+def test_true_pose_error_metric_matches_direct_computation():
+    from visuomotor.spatial import inverse, pose_from_vector, thetau_from_rotation
+
+    r = simulate(scenario_from_dict({**BASE, "desired": {"cdMo": [0.02, -0.01, 0.7, 0.0, 0.1, 0.2]},
+                                     "max_iterations": 40}))
+    cdMo = pose_from_vector([0.02, -0.01, 0.7, 0.0, 0.1, 0.2])
+    cdMc = cdMo @ inverse(r.cMo[-1])
+    assert np.isclose(r.summary["final_position_error_m"], np.linalg.norm(cdMc[:3, 3]))
+    assert np.isclose(r.summary["final_orientation_error_deg"],
+                      np.degrees(np.linalg.norm(thetau_from_rotation(cdMc[:3, :3]))), atol=1e-6)

@@ -123,7 +123,13 @@ class Simulation:
             max_linear=None if sat is None else sat.linear, max_angular=None if sat is None else sat.angular,
         )
         self.cMo0 = pose_from_vector(sc.initial.cMo)
-        self.cdMo = pose_from_vector(sc.desired.cdMo)
+        if sc.desired.cdMo is not None:
+            self.cdMo = pose_from_vector(sc.desired.cdMo)
+        else:  # teach-image pixels given: the true desired pose is what the true camera saw
+            uv = np.asarray(sc.desired.features, dtype=float)
+            if not self.camera.all_in_image(uv):
+                raise ValueError("desired.features must lie inside the image of the true camera")
+            self.cdMo = estimate_pose(self.camera.pixel_to_normalized(uv), self.points)
         self.robot = None
         self.controller = None
         if sc.robot is not None:

@@ -36,7 +36,7 @@ def summarize(result: "RunResult", sim: "Simulation", **extra: Any) -> dict[str,
     # true c*Mc = c*Mo·(cMo)⁻¹ with the recorded true cMo (also right for a moving target)
     R, t = result.cMo[:, :3, :3], result.cMo[:, :3, 3]
     Rd, td = sim.cdMo[:3, :3], sim.cdMo[:3, 3]
-    pos = td[None, :] - np.einsum("ij,kjl,kl->ki", Rd, R, t)  # c*t_c = t* − R* Rᵀ t
+    pos = td[None, :] - np.einsum("ij,klj,kl->ki", Rd, R, t)  # c*t_c = t* − R* Rᵀ t
     pos_err = np.linalg.norm(pos, axis=1)
     cos_angle = 0.5 * (np.einsum("ij,kij->k", Rd, R) - 1.0)  # tr(R* Rᵀ) = Σ R*_ij R_ij
     rot_err = np.rad2deg(np.arccos(np.clip(cos_angle, -1.0, 1.0)))

@@ -161,13 +161,30 @@ class InitialConfig(_Strict):
 
 
 class DesiredConfig(_Strict):
-    cdMo: list[float]
+    """The goal: a desired pose ``cdMo`` or desired ``features`` (pixels of the target points in a teach image
+    taken by the true camera, same order as the target points). ``mode`` applies to ``cdMo``: ``teach`` (the
+    true camera at ``cdMo`` takes the teach image) or ``model`` (goal computed from the believed model)."""
+
+    cdMo: list[float] | None = None
+    features: list[list[float]] | None = None
     mode: Literal["teach", "model"] = "teach"
 
     @field_validator("cdMo")
     @classmethod
-    def _c(cls, v: list[float]) -> list[float]:
-        return _pose6(v, "desired.cdMo")
+    def _c(cls, v: list[float] | None) -> list[float] | None:
+        return None if v is None else _pose6(v, "desired.cdMo")
+
+    @model_validator(mode="after")
+    def _one_goal(self) -> "DesiredConfig":
+        if (self.cdMo is None) == (self.features is None):
+            raise ValueError("desired needs exactly one of cdMo (a pose) or features (teach-image pixels)")
+        if self.features is not None:
+            F = np.asarray(self.features, dtype=float)
+            if F.ndim != 2 or F.shape[1] != 2 or not np.all(np.isfinite(F)):
+                raise ValueError(f"desired.features must be a list of finite [u, v] pixels, got shape {F.shape}")
+            if self.mode == "model":
+                raise ValueError("desired.mode 'model' needs desired.cdMo, not desired.features")
+        return self
 
 
 class AdaptiveGainConfig(_Strict):
@@ -237,6 +254,12 @@ class Scenario(_Strict):
     def _calibration(self) -> "Scenario":
         if self.believed_camera is not None and self.miscalibration is not None:
             raise ValueError("give either believed_camera or miscalibration, not both")
+        if self.desired.features is not None:
+            n_pts = self.target.model_points().shape[0]
+            if len(self.desired.features) != n_pts:
+                raise ValueError(
+                    f"desired.features must give one [u, v] per target point ({n_pts}), got {len(self.desired.features)}"
+                )
         return self
 
 
