@@ -95,21 +95,27 @@ def classic_cases(quick: bool) -> list[Case]:
     return cases
 
 
+#: desired camera pose of the robot cases: 0.4 m above the tag, looking straight at it
+PANDA_GOAL = [0.0, 0.0, 0.4, 0.0, 0.0, 0.0]
+
+
 def _panda_base(name: str, cMo: list[float], miscal: float = 0.2) -> dict[str, Any]:
+    """Eye-in-hand Panda starting at its home pose (flange 0.48 m above the base plane, camera looking down),
+    the tag lying below it near the base plane — the geometry of the disassembly cell's table."""
     return {
         "name": name, "camera": GAZEBO_CAMERA, "miscalibration": {"fraction": miscal}, "target": {"tag_size": 0.12},
-        "robot": {"name": "panda"}, "initial": {"cMo": cMo}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
+        "robot": {"name": "panda"}, "initial": {"cMo": cMo}, "desired": {"cdMo": PANDA_GOAL},
         "noise": {"pixel_std": 0.5}, "max_iterations": 2000,
     }
 
 
 CASE1 = {
     # PBVS vs HDVS (Fig. 2.10): lateral offset with a tilt, seen with 20 % wrong intrinsics
-    "c1_offset_tilt": [0.12, 0.08, 0.75, 0.35, -0.4, 0.6],
+    "c1_offset_tilt": [0.12, 0.08, 0.5, 0.35, -0.4, 0.6],
     # IBVS vs HDVS (Fig. 2.11): desired features rotated 90° about the optical axis
-    "c1_roll_90": [0.0, 0.0, 0.5, 0.0, 0.0, float(np.pi / 2)],
-    # HVS vs HDVS (Fig. 2.12): large depth change, tilt and roll
-    "c1_far_roll": [-0.1, 0.08, 1.0, -0.3, 0.3, -1.3],
+    "c1_roll_90": [0.0, 0.0, 0.4, 0.0, 0.0, float(np.pi / 2)],
+    # HVS vs HDVS (Fig. 2.12): depth change, tilt and a large roll
+    "c1_far_roll": [-0.08, 0.06, 0.45, -0.3, 0.3, -1.3],
 }
 
 
@@ -124,7 +130,7 @@ def case1_cases(quick: bool) -> list[Case]:
 
 def random_panda_pose(rng: np.random.Generator) -> list[float]:
     """Random initial tag pose in the camera frame for case 2 (tag visible, offsets of the thesis' scale)."""
-    t = [rng.uniform(-0.1, 0.1), rng.uniform(-0.08, 0.08), rng.uniform(0.45, 0.9)]
+    t = [rng.uniform(-0.1, 0.1), rng.uniform(-0.08, 0.08), rng.uniform(0.3, 0.55)]
     tilt = rng.uniform(-0.35, 0.35, 2)
     roll = rng.uniform(-np.pi / 2, np.pi / 2)
     return [*t, float(tilt[0]), float(tilt[1]), float(roll)]
@@ -181,7 +187,7 @@ def case3_cases(quick: bool) -> list[Case]:
                                                     "amplitude": [0.35, 0.25, 0.3, 0.3, 0.35, 0.3, 0.5],
                                                     "frequency": 0.04}},
             "robot": {"name": "panda", "null_space": {"enabled": ns}},
-            "initial": {"cMo": [0.0, 0.0, 0.5, 0.0, 0.0, 0.0]}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
+            "initial": {"cMo": PANDA_GOAL}, "desired": {"cdMo": PANDA_GOAL},
             "noise": {"pixel_std": 0.5}, "max_iterations": 400 if quick else 1000,
         }
         for label in THESIS_METHODS:
