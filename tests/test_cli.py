@@ -57,3 +57,18 @@ def test_bench_round_trip_and_resume(tmp_path):
     res2 = json.loads((out / "results.json").read_text())
     assert [r["id"] for r in res2["records"]] == [r["id"] for r in res["records"]]
     assert [r["iterations"] for r in res2["records"]] == [r["iterations"] for r in res["records"]]
+
+
+def test_example_scenarios_run(tmp_path):
+    from pathlib import Path
+
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import load_scenario
+
+    files = sorted((Path(__file__).parent.parent / "examples" / "scenarios").glob("*.yaml"))
+    assert len(files) >= 4
+    outcomes = {f.stem: simulate(load_scenario(f)).summary for f in files}
+    assert outcomes["roll_180_ibvs"]["status"] == "diverged"  # the classic failure, kept visible
+    assert outcomes["panda_miscalibrated_hdvs"]["converged"]
+    assert outcomes["moving_target_tracking"]["status"] == "tracked"
+    assert outcomes["as_coded_preset"]["converged"] and outcomes["as_coded_preset"]["method"] == "hdvs_as_coded"
