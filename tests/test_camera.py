@@ -64,3 +64,11 @@ def test_camera_validation():
     with pytest.raises(ValueError, match="distortion.model"):
         Distortion(model="fisheye")  # type: ignore[arg-type]
     assert np.isclose(PinholeCamera.from_fov(640, 480, 60).px, 554.256, atol=1e-3)
+
+
+def test_folding_distortion_is_rejected():
+    with pytest.raises(ValueError, match="not invertible"):
+        PinholeCamera(800, 800, 320, 240, distortion=Distortion("opencv", k1=-5.0))
+    with pytest.raises(ValueError, match="not invertible"):
+        PinholeCamera(800, 800, 320, 240, distortion=Distortion("visp", kud=-3.0, kdu=3.0))
+    PinholeCamera(800, 800, 320, 240, distortion=Distortion("opencv", k1=-0.3, k2=0.1))  # a real lens is fine

@@ -143,3 +143,61 @@ def test_true_pose_error_metric_matches_direct_computation():
     assert np.isclose(r.summary["final_position_error_m"], np.linalg.norm(cdMc[:3, 3]))
     assert np.isclose(r.summary["final_orientation_error_deg"],
                       np.degrees(np.linalg.norm(thetau_from_rotation(cdMc[:3, :3]))), atol=1e-6)
+
+
+def test_guarded_goal_metrics_and_repeatable_runs():
+    """Regressions: the π-twin goal is used by the metrics; a Simulation can be run twice identically."""
+    sq = [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]
+    sim = Simulation(scenario_from_dict({
+        "preset": "visp_parity", "target": {"points": sq}, "method": "pbvs", "symmetric_goal_guard": True,
+        "initial": {"cMo": [0, 0, 1.0, 0, 0, float(np.deg2rad(170))]}, "desired": {"cdMo": [0, 0, 1.0, 0, 0, 0]},
+    }))
+    a, b = sim.run(), sim.run()
+    assert a.summary["guard_flipped"] and a.summary["converged"]
+    assert a.summary["final_orientation_error_deg"] < 5.0 and a.summary["final_pixel_error"] < 3.0  # not ~178°
+    assert {k: v for k, v in a.summary.items() if k != "step_time_us"} == {
+        k: v for k, v in b.summary.items() if k != "step_time_us"
+    }
+
+
+def test_max_iterations_counts_applied_updates_and_records_the_final_state():
+    r = simulate(scenario_from_dict({**BASE, "robot": "panda", "max_iterations": 5}))
+    assert r.summary["status"] == "max_iterations" and r.summary["iterations"] == 5
+    assert r.error.shape[0] == 6 and np.allclose(r.twist[-1], 0.0) and np.isnan(r.step_time_us[-1])
+    sim = Simulation(r.scenario)
+    assert np.allclose(sim.robot.fk(r.q[-1]) @ sim.eMc, r.wMc[-1])
+    assert np.isclose(r.manipulability[-1], sim.robot.manipulability(r.q[-1]))
+
+
+def test_bad_starts_and_targets_raise_naming_the_field():
+    with pytest.raises(ValueError, match="initial.cMo"):
+        Simulation(scenario_from_dict({**BASE, "initial": {"cMo": [0, 0, -1.0, 0, 0, 0]}}))
+    with pytest.raises(ValueError, match="initial.cMo"):
+        Simulation(scenario_from_dict({**BASE, "initial": {"cMo": [2.0, 0, 1.0, 0, 0, 0]}}))
+    with pytest.raises(ScenarioError, match="target.points"):
+        scenario_from_dict({**BASE, "target": {"points": [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]]}})
+    with pytest.raises(ScenarioError, match="target.points"):
+        scenario_from_dict({**BASE, "target": {"points": [[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.3, 0, 0]]}})
+    with pytest.raises(ScenarioError, match="amplitude"):
+        scenario_from_dict({**BASE, "target": {"tag_size": 0.2, "motion": {"type": "trajectory",
+                                                                            "amplitude": [float("nan")] * 6}}})
+    with pytest.raises(ScenarioError, match="signs"):
+        scenario_from_dict({**BASE, "miscalibration": {"fraction": 0.1, "signs": [float("nan"), 0, 0, 0]}})
+    with pytest.raises(ScenarioError, match="u0"):
+        scenario_from_dict({**BASE, "camera": {"u0": 5000}})
+
+
+def test_off_centre_target_points():
+    """A tilted target whose object origin is behind the camera while all its points are in front."""
+    from visuomotor.spatial import pose_from_vector, pose_to_vector
+
+    pts = [[1.0, 1.0, 0], [1.1, 1.0, 0], [1.1, 1.1, 0], [1.0, 1.1, 0]]
+
+    def pose(tilt: float, depth: float) -> list[float]:
+        T = pose_from_vector([0, 0, depth, 0, tilt, 0]) @ pose_from_vector([-1.05, -1.05, 0, 0, 0, 0])
+        return pose_to_vector(T).tolist()
+
+    start, goal = pose(-0.6, 0.5), pose(-0.3, 0.4)
+    assert pose_from_vector(start)[2, 3] < 0  # the origin is behind the camera
+    r = simulate(scenario_from_dict({"target": {"points": pts}, "initial": {"cMo": start}, "desired": {"cdMo": goal}}))
+    assert r.summary["converged"]

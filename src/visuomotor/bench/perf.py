@@ -12,6 +12,7 @@ from visuomotor.camera.pinhole import project_points
 from visuomotor.servo import Measurement
 from visuomotor.sim.loop import Simulation
 from visuomotor.sim.scenario import scenario_from_dict
+from visuomotor.spatial import pose_from_vector
 from visuomotor.vision import estimate_pose
 
 
@@ -56,8 +57,14 @@ def control_step_timings(repeat: int = 2000) -> dict[str, Any]:
         "initial": {"cMo": [0.05, -0.03, 0.7, 0.2, -0.15, 0.6]}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
     }))
     s, _ = project_points(sim.cMo0, sim.points)
-    prev = sim.cMo0 @ np.diag([1.0, 1.0, 1.0, 1.0])
-    out["pose_estimation_tracking"] = _timeit(lambda: estimate_pose(s, sim.points, previous=prev), repeat)
+    # tracking as in a servo loop: the previous estimate is one control step (≈1 mm, 0.3°) away and the corners
+    # carry 0.5 px of noise
+    prev = sim.cMo0 @ pose_from_vector([0.001, -0.0008, 0.001, 0.004, -0.003, 0.005])
+    rng = np.random.default_rng(0)
+    noisy = [s + rng.normal(0.0, 0.5 / GAZEBO_CAMERA["px"], s.shape) for _ in range(64)]
+    counter = iter(range(10**9))
+    out["pose_estimation_tracking"] = _timeit(
+        lambda: estimate_pose(noisy[next(counter) % 64], sim.points, previous=prev), repeat)
     out["pose_estimation_cold"] = _timeit(lambda: estimate_pose(s, sim.points), repeat // 4)
     return out
 

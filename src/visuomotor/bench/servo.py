@@ -8,6 +8,7 @@ and the reports are written atomically.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import platform
@@ -41,6 +42,9 @@ def _run_case(case: Case) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]
         res = simulate(scenario_from_dict(case.scenario))
     except ValueError as exc:  # an invalid case is a bug in the suite: keep it visible in the results
         record.update({"status": "invalid", "success": False, "error_message": str(exc)})
+        return record, None
+    except Exception as exc:  # noqa: BLE001 - one crashing run must not take the benchmark down
+        record.update({"status": "error", "success": False, "error_message": f"{type(exc).__name__}: {exc}"})
         return record, None
     record.update({k: res.summary.get(k) for k in RECORD_KEYS})
     trace = None
@@ -114,7 +118,10 @@ def run_servo_bench(
         raise ValueError(f"unknown suite(s) {unknown}; accepted: {[*SUITES, 'perf']}")
     cases = [c for name in chosen if name in SUITES for c in SUITES[name](quick)]
     partial = out / "partial.jsonl"
-    config = {"quick": quick, "suites": chosen}
+    from visuomotor import __version__
+
+    digest = hashlib.sha256(json.dumps([[c.id, c.scenario] for c in cases], sort_keys=True).encode()).hexdigest()
+    config = {"quick": quick, "suites": sorted(chosen), "version": __version__, "cases_sha256": digest}
     done: dict[str, dict[str, Any]] = {}
     if resume and partial.is_file() and (out / "config.json").is_file():
         if json.loads((out / "config.json").read_text()) == config:

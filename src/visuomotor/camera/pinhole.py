@@ -76,6 +76,34 @@ class PinholeCamera:
             value = getattr(self, name)
             if not np.isfinite(value) or not -limit <= value <= 2 * limit:
                 raise ValueError(f"camera.{name} must be within [-{limit}, {2 * limit}] pixels, got {value}")
+        if self.distortion.model != "none":
+            self._check_distortion()
+
+    def _check_distortion(self) -> None:
+        """The distortion model must be monotonic (invertible) over the whole image, or pixels fold back."""
+        d = self.distortion
+        corners = np.array([[0.0, 0.0], [self.width - 1.0, 0.0], [0.0, self.height - 1.0],
+                            [self.width - 1.0, self.height - 1.0]])
+        rp = np.hypot((corners[:, 0] - self.u0) / self.px, (corners[:, 1] - self.v0) / self.py).max()
+        r = np.linspace(0.0, 1.0, 201)
+        if d.model == "visp":
+            ru_max = rp * (1.0 + d.kdu * rp * rp)
+            ok = np.all(1.0 + 3.0 * d.kdu * (r * rp) ** 2 > 0.0) and ru_max > 0.0 and np.all(
+                1.0 + 3.0 * d.kud * (r * ru_max) ** 2 > 0.0
+            )
+        else:
+            u, v = np.meshgrid(np.linspace(0, self.width - 1, 11), np.linspace(0, self.height - 1, 11))
+            uv = np.stack([u.ravel(), v.ravel()], axis=1)
+            xy = self.pixel_to_normalized(uv)
+            ru_max = float(np.hypot(xy[:, 0], xy[:, 1]).max())
+            rr = (r * ru_max) ** 2
+            monotonic = np.all(1.0 + 3.0 * d.k1 * rr + 5.0 * d.k2 * rr**2 + 7.0 * d.k3 * rr**3 > 0.0)
+            ok = monotonic and np.all(np.isfinite(xy)) and np.abs(self.normalized_to_pixel(xy) - uv).max() < 1e-2
+        if not ok:
+            raise ValueError(
+                f"camera.distortion ({d.model}) is not invertible over the {self.width}×{self.height} image: the "
+                "mapping folds back (coefficients too large for this field of view)"
+            )
 
     # ----------------------------------------------------------------- constructors
     @classmethod
@@ -228,7 +256,7 @@ def _project(P: FloatArray, px: float, py: float, u0: float, v0: float, code: in
 def _project_pose(
     cMo: FloatArray, P: FloatArray, px: float, py: float, u0: float, v0: float, code: int, c: FloatArray
 ) -> tuple[FloatArray, float]:
-    Pc = P @ cMo[:3, :3].T
+    Pc = P @ np.ascontiguousarray(cMo[:3, :3].T)
     for i in range(P.shape[0]):
         for j in range(3):
             Pc[i, j] += cMo[j, 3]

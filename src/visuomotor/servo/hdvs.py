@@ -22,6 +22,12 @@ are linear in ``(v_xy, v_r)``: with ``v = −k d`` they read
 which :class:`HDVS` solves directly (``solve="joint"``, default) or by fixed-point alternation of the two
 equations (``solve="alternate"``, the literal reading of Algorithm 1, lines 14 and 16).
 
+A property worth knowing: with ``e_p = (c*t_c, θu)`` the coupling ``L_Pr⁺ L_Pxy`` is exactly zero —
+``L_Pr⁺ = [[r₃ᵀ, 0], [0, L_ω⁻¹]]`` and ``r₃ᵀ [r₁ r₂] = 0`` for the orthonormal columns of ``c*Rc`` — so the 3-D
+half never depends on ``v_xy``: ``v_z = −k r₃ᵀ c*t_c``, ``ω = −k θu``, and ``v_xy`` then compensates the image
+motion that ``v_r`` causes. The joint solve and the alternation therefore agree after one pass; the 6×6
+system is kept because it stays correct for other pose features or a weighted/damped ``L_Pr``.
+
 ``variant="as_coded"`` reproduces the author's published nodes (errata A19): two independent full tasks, IBVS
 ``L⁺e`` and PBVS ``L_P⁻¹e_p``, from which (v_x, v_y, ω_x, ω_y) are taken from IBVS and (v_z, ω_z) from PBVS;
 ``variant="as_coded_dhvs"`` takes (v_x, v_y) from IBVS and (v_z, ω_x, ω_y, ω_z) from PBVS.

@@ -33,7 +33,8 @@ from visuomotor.camera import Distortion, PinholeCamera
 from visuomotor.camera.pinhole import project_points
 from visuomotor.kinematics.eye_in_hand import EyeInHandController
 from visuomotor.servo import AdaptiveGain, ConstantGain, FeaturesUnavailable, Measurement, Servo, make_law
-from visuomotor.servo.guard import choose_goal
+from visuomotor.robots.serial import manipulability_from_jacobian
+from visuomotor.servo.guard import RZ_PI, choose_goal
 from visuomotor.sim.scenario import CameraConfig, Scenario
 from visuomotor.sim.target import SecondArmTarget, TargetMotion, TrajectoryTarget
 from visuomotor.spatial import exp_map, inverse, pose_from_vector, pose_to_vector, thetau_from_rotation
@@ -43,6 +44,8 @@ FloatArray = NDArray[np.float64]
 
 #: minimum depth (m) of any target point before the run counts as a crash into the target
 MIN_DEPTH = 0.01
+_ZERO_TWIST = np.zeros(6)
+_ZERO_TWIST.setflags(write=False)
 
 
 def camera_from_config(c: CameraConfig) -> PinholeCamera:
@@ -61,7 +64,7 @@ class RunResult:
     summary: dict[str, Any]
     error: FloatArray  # (T, 2N) controller-visible feature error s − s*
     error_sq: FloatArray  # (T,) Σ e²
-    twist: FloatArray  # (T, 6) commanded camera twist (0 on the last record)
+    twist: FloatArray  # (T, 6) commanded camera twist (0 on the last record, where no command is computed)
     wMc: FloatArray  # (T, 4, 4) true camera pose
     cMo: FloatArray  # (T, 4, 4) true target pose in the camera frame
     pixels: FloatArray  # (T, N, 2) measured pixels (with noise)
@@ -71,7 +74,10 @@ class RunResult:
     qd: FloatArray | None = None  # (T, n)
     manipulability: FloatArray | None = None  # (T,)
     leakage: FloatArray | None = None  # (T,)
-    step_time_us: FloatArray = field(default_factory=lambda: np.zeros(0))
+    step_time_us: FloatArray = field(default_factory=lambda: np.zeros(0))  # (T,) NaN where no command
+    true_pixels: FloatArray | None = None  # (T, N, 2) noise-free pixels of the true camera
+    goal_cdMo: FloatArray | None = None  # the true goal used (the π-twin when the guard flipped it)
+    evaluated: NDArray[np.bool_] | None = None  # (T,) records whose measurement was taken
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (the ``run.json`` schema)."""
@@ -129,7 +135,21 @@ class Simulation:
             uv = np.asarray(sc.desired.features, dtype=float)
             if not self.camera.all_in_image(uv):
                 raise ValueError("desired.features must lie inside the image of the true camera")
-            self.cdMo = estimate_pose(self.camera.pixel_to_normalized(uv), self.points)
+            try:
+                self.cdMo = estimate_pose(self.camera.pixel_to_normalized(uv), self.points)
+            except (PoseEstimationError, np.linalg.LinAlgError) as exc:
+                raise ValueError(f"desired.features do not define a pose of the target: {exc}") from None
+            reproj, _ = self.camera.project_from_pose(self.cdMo, self.points)
+            rms = float(np.sqrt(np.mean((reproj - uv) ** 2)))
+            if rms > 1.0:
+                raise ValueError(
+                    f"desired.features are not an image of the target model (reprojection RMS {rms:.2f} px > 1 px)"
+                )
+            if np.linalg.norm(self.cdMo[:3, 3]) > sc.max_distance:
+                raise ValueError(
+                    f"desired.features put the target {np.linalg.norm(self.cdMo[:3, 3]):.3g} m away, beyond "
+                    f"max_distance = {sc.max_distance} m"
+                )
         self.robot = None
         self.controller = None
         if sc.robot is not None:
@@ -148,6 +168,13 @@ class Simulation:
         else:
             wMc0 = np.eye(4)
         self.wMc0 = wMc0
+        uv0, zmin0 = self.camera.project_from_pose(self.cMo0, self.points)
+        if zmin0 <= MIN_DEPTH:
+            raise ValueError("initial.cMo puts target points behind the camera (Z ≤ 0.01 m)")
+        if not self.camera.all_in_image(uv0):
+            raise ValueError("initial.cMo puts target points outside the image of the true camera")
+        if np.linalg.norm(self.cMo0[:3, 3]) > sc.max_distance:
+            raise ValueError(f"initial.cMo is farther than max_distance = {sc.max_distance} m")
         self.target = self._make_target(wMc0 @ self.cMo0)
         self._goal()
 
@@ -194,8 +221,9 @@ class Simulation:
         rec_wMc = np.zeros((T, 4, 4))
         rec_cMo = np.zeros((T, 4, 4))
         rec_px = np.full((T, n_pts, 2), np.nan)
+        rec_px_true = np.full((T, n_pts, 2), np.nan)
         rec_vis = np.zeros(T, dtype=bool)
-        rec_time = np.zeros(T)
+        rec_time = np.full(T, np.nan)
         robot = self.robot
         if robot is not None:
             rec_q = np.zeros((T, robot.n))
@@ -206,15 +234,12 @@ class Simulation:
             qd_lim, q_lo, q_hi = robot.qd_max * (1 + 1e-9), robot.q_min - 1e-9, robot.q_max + 1e-9
         wMc = self.wMc0.copy()
         s_star, Z_star, cdMo_est = self.s_star, self.Z_star, self.cdMo_est
+        desired_pixels, cdMo_goal = self.desired_pixels, self.cdMo  # the guard may swap both for their twins
         self.servo.reset()
         guard_done = not sc.symmetric_goal_guard
         cMo_prev: FloatArray | None = None
-        lost_run = 0
-        lost_total = 0
+        lost_run = lost_total = jl_violations = clamped_steps = vel_scaled_steps = 0
         status = "max_iterations"
-        jl_violations = 0
-        clamped_steps = 0
-        vel_scaled_steps = 0
         guard_flipped = False
         k = 0
         thr = sc.stop.error_sq_below
@@ -222,6 +247,7 @@ class Simulation:
         max_d2 = sc.max_distance**2
         for k in range(T):
             t = k * sc.dt
+            # ---- true state and measurement ------------------------------------------------------------
             if robot is not None:
                 ks = robot.kinematics(q)
                 wMc = ks.wMf @ self.eMc
@@ -237,14 +263,13 @@ class Simulation:
             if cMo[0, 3] ** 2 + cMo[1, 3] ** 2 + cMo[2, 3] ** 2 > max_d2:
                 status = "diverged"
                 break
+            rec_px_true[k] = uv
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
             rec_px[k] = uv
             visible = self.camera.all_in_image(uv)
             rec_vis[k] = visible
-            v = np.zeros(6)
-            t0 = time.perf_counter()
-            measurement = None
+            s = None
             if visible:
                 s = self.believed.pixel_to_normalized(uv)
                 e = (s - s_star).ravel()
@@ -253,6 +278,13 @@ class Simulation:
                 if rec_esq[k] < thr and not self.target.moving:
                     status = "converged"
                     break
+            if k == sc.max_iterations:
+                break  # the state after max_iterations control updates is recorded; no further command
+            # ---- controller ------------------------------------------------------------------------------
+            t0 = time.perf_counter()
+            v = _ZERO_TWIST
+            measured = False
+            if s is not None:
                 try:
                     if sc.pose_estimation == "pnp":
                         cMo_est = estimate_pose(s, self.points_believed, previous=cMo_prev)
@@ -263,53 +295,54 @@ class Simulation:
                     Z = self.points_believed @ cMo_est[2, :3] + cMo_est[2, 3]
                     if not guard_done:
                         cdMo_est, perm, guard_flipped = choose_goal(cMo_est, cdMo_est, self.points_believed)
-                        s_star, Z_star = s_star[perm], Z_star[perm]
-                        self.desired_pixels = self.desired_pixels[perm]
+                        if guard_flipped:
+                            s_star, Z_star, desired_pixels = s_star[perm], Z_star[perm], desired_pixels[perm]
+                            cdMo_goal = cdMo_goal @ RZ_PI
+                            e = (s - s_star).ravel()
+                            rec_e[k], rec_esq[k] = e, float(e @ e)
                         guard_done = True
-                        e = (s - s_star).ravel()
-                        rec_e[k], rec_esq[k] = e, float(e @ e)
-                    measurement = Measurement(s, s_star, Z, Z_star, cMo_est, cdMo_est, self.points_believed)
-                    v = self.servo.compute(measurement, t).twist
+                    m = Measurement(s, s_star, Z, Z_star, cMo_est, cdMo_est, self.points_believed)
+                    v = self.servo.compute(m, t).twist
+                    measured = True
                 except (FeaturesUnavailable, PoseEstimationError, np.linalg.LinAlgError):
-                    measurement = None
-                    v = np.zeros(6)
-            if measurement is None:
+                    v = _ZERO_TWIST
+            if measured:
+                lost_run = 0
+            else:
                 lost_run += 1
                 lost_total += 1
                 if lost_run >= sc.max_lost_steps:
                     status = "features_lost"
-                    rec_time[k] = (time.perf_counter() - t0) * 1e6
                     break
-            else:
-                lost_run = 0
             if robot is not None:
                 cmd = self.controller.command(q, v, sc.dt, kinematics=ks)  # type: ignore[union-attr]
                 rec_qd[k] = cmd.qd
                 rec_w[k] = cmd.manipulability
                 rec_leak[k] = cmd.leakage
-                clamped_steps += int(np.any(cmd.clamped))
+                clamped_steps += int(cmd.clamped.any())
                 vel_scaled_steps += int(cmd.velocity_scale > 1.0)
                 q = q + cmd.qd * sc.dt
-                if ((np.abs(cmd.qd) > qd_lim).any() or (q < q_lo).any() or (q > q_hi).any()):
+                if (np.abs(cmd.qd) > qd_lim).any() or (q < q_lo).any() or (q > q_hi).any():
                     jl_violations += 1
+            else:
+                wMc = wMc @ exp_map(v, sc.dt)
             rec_time[k] = (time.perf_counter() - t0) * 1e6
             rec_v[k] = v
-            if robot is None:
-                wMc = wMc @ exp_map(v, sc.dt)
         if self.target.moving and status == "max_iterations":
             status = "tracked"
         last = k
-        if robot is not None:
-            rec_w[last] = robot.manipulability(q)
-            rec_q[last] = q
         sl = slice(0, last + 1)
+        evaluated = np.ones(last + 1, dtype=bool)
+        if status in ("crashed", "diverged"):
+            evaluated[last] = False  # the run ended before this record was measured
         result = RunResult(
             scenario=sc, summary={},
             error=rec_e[sl], error_sq=rec_esq[sl], twist=rec_v[sl], wMc=rec_wMc[sl], cMo=rec_cMo[sl],
-            pixels=rec_px[sl], desired_pixels=self.desired_pixels, visible=rec_vis[sl],
-            step_time_us=rec_time[sl],
+            pixels=rec_px[sl], desired_pixels=desired_pixels, visible=rec_vis[sl], step_time_us=rec_time[sl],
+            true_pixels=rec_px_true[sl], goal_cdMo=cdMo_goal, evaluated=evaluated,
         )
         if robot is not None:
+            rec_w[last] = manipulability_from_jacobian(ks.J_world)  # no command at the last record
             result.q, result.qd, result.manipulability, result.leakage = rec_q[sl], rec_qd[sl], rec_w[sl], rec_leak[sl]
         from visuomotor.sim.metrics import summarize
 

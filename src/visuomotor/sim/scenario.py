@@ -65,12 +65,27 @@ class CameraConfig(_Strict):
     height: int = Field(480, ge=1, le=100_000)
     distortion: DistortionConfig = Field(default_factory=DistortionConfig)
 
+    @model_validator(mode="after")
+    def _principal_point(self) -> "CameraConfig":
+        if not -self.width <= self.u0 <= 2 * self.width:
+            raise ValueError(f"u0 must be within [-width, 2·width] = [{-self.width}, {2 * self.width}] px, got {self.u0}")
+        if not -self.height <= self.v0 <= 2 * self.height:
+            raise ValueError(f"v0 must be within [-height, 2·height] = [{-self.height}, {2 * self.height}] px, got {self.v0}")
+        return self
+
 
 class MiscalibrationConfig(_Strict):
     """Believed camera = true camera with px, py, u0, v0 each scaled by ``1 + signs_i·fraction``."""
 
     fraction: float = Field(0.0, ge=0.0, le=0.9)
     signs: list[float] = Field(default_factory=lambda: [-1.0, -1.0, 1.0, 1.0], min_length=4, max_length=4)
+
+    @field_validator("signs")
+    @classmethod
+    def _signs(cls, v: list[float]) -> list[float]:
+        if not all(np.isfinite(x) and -1.0 <= x <= 1.0 for x in v):
+            raise ValueError(f"miscalibration.signs must be 4 finite values in [-1, 1], got {v}")
+        return v
 
 
 class TrajectoryMotion(_Strict):
@@ -80,6 +95,21 @@ class TrajectoryMotion(_Strict):
     amplitude: list[float] = Field(min_length=6, max_length=6)
     frequency: float = Field(0.1, gt=0.0, le=10.0)
     phase: list[float] = Field(default_factory=lambda: [0.0] * 6, min_length=6, max_length=6)
+
+    @field_validator("amplitude")
+    @classmethod
+    def _amp(cls, v: list[float]) -> list[float]:
+        a = np.asarray(v, dtype=float)
+        if not np.all(np.isfinite(a)) or np.abs(a[:3]).max() > 10.0 or np.abs(a[3:]).max() > np.pi:
+            raise ValueError(f"target.motion.amplitude must be finite, |translation| ≤ 10 m, |θu| ≤ π rad, got {v}")
+        return v
+
+    @field_validator("phase")
+    @classmethod
+    def _phase(cls, v: list[float]) -> list[float]:
+        if not np.all(np.isfinite(v)) or np.abs(v).max() > 2 * np.pi:
+            raise ValueError(f"target.motion.phase must be finite and within ±2π rad, got {v}")
+        return v
 
 
 class SecondArmMotion(_Strict):
@@ -111,8 +141,16 @@ class TargetConfig(_Strict):
             P = np.asarray(self.points, dtype=float)
             if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 3:
                 raise ValueError(f"target.points must be a list of ≥ 3 [x, y, z] points, got shape {P.shape}")
-            if not np.all(np.isfinite(P)):
-                raise ValueError("target.points must be finite")
+            if not np.all(np.isfinite(P)) or np.abs(P).max() > 100.0:
+                raise ValueError("target.points must be finite and within ±100 m")
+            if P.shape[0] < 4:
+                raise ValueError(f"target.points needs at least 4 points (pose estimation), got {P.shape[0]}")
+            if np.abs(P[:, 2]).max() > 1e-9 * max(1.0, float(np.abs(P).max())):
+                raise ValueError("target.points must lie in the target's z = 0 plane (a planar target)")
+            d = P[:, :2] - P[:, :2].mean(axis=0)
+            sv = np.linalg.svd(d, compute_uv=False)
+            if sv[-1] < 1e-6 * max(sv[0], 1e-12) or sv[0] < 1e-4:
+                raise ValueError("target.points are degenerate (collinear, coincident or smaller than 0.1 mm)")
         return self
 
     def model_points(self) -> np.ndarray:
@@ -314,8 +352,9 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
         if data.get("robot") is None:
             defaults.pop("robot", None)
         data = _merge(defaults, data)
-        if data.get("method") in method_map:
-            data["method"] = method_map[data["method"]]
+        method = data.get("method", "hdvs")
+        if method in method_map:
+            data["method"] = method_map[method]
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:

@@ -27,6 +27,10 @@ from visuomotor.spatial.transforms import _exp_map
 
 FloatArray = NDArray[np.float64]
 
+#: reprojection RMS (normalized units, ≈ 3 px at 600 px focal length) above which a tracked pose is re-checked
+#: against a fresh homography seed
+TRACKING_RMS = 5e-3
+
 
 class PoseEstimationError(ValueError):
     """The pose could not be estimated (too few points, degenerate geometry, target behind the camera)."""
@@ -54,7 +58,7 @@ def homography_pose(s: FloatArray, points_o: FloatArray) -> FloatArray:
     H = Vt[-1].reshape(3, 3)
     scale = 2.0 / (np.linalg.norm(H[:, 0]) + np.linalg.norm(H[:, 1]))
     H = H * scale
-    if H[2, 2] < 0:  # t_z must be positive (target in front)
+    if np.mean(H[2, 0] * X + H[2, 1] * Y + H[2, 2]) < 0:  # the points' depths must be positive (in front)
         H = -H
     r1, r2, t = H[:, 0], H[:, 1], H[:, 2]
     R = np.column_stack([r1, r2, np.cross(r1, r2)])
@@ -123,12 +127,20 @@ def estimate_pose(
     s = np.asarray(s, dtype=float)
     if not np.all(np.isfinite(s)):
         raise PoseEstimationError("image points must be finite to estimate a pose")
+    tracked: FloatArray | None = None
+    rms_tracked = np.inf
     if previous is not None:
         try:
-            cMo, rms = refine_pose(s, points_o, previous, iterations=iterations)
-            if rms < 1e-2:
-                return cMo
+            tracked, rms_tracked = refine_pose(s, points_o, previous, iterations=iterations)
+            if rms_tracked < TRACKING_RMS:
+                return tracked
         except (PoseEstimationError, np.linalg.LinAlgError):
-            pass
-    cMo, _ = refine_pose(s, points_o, homography_pose(s, points_o), iterations=iterations)
-    return cMo
+            tracked = None
+    # no previous pose, or tracking looks suspicious (a wrong local minimum): re-seed and keep the better one
+    try:
+        cMo, rms = refine_pose(s, points_o, homography_pose(s, points_o), iterations=iterations)
+    except (PoseEstimationError, np.linalg.LinAlgError):
+        if tracked is None:
+            raise
+        return tracked
+    return tracked if tracked is not None and rms_tracked < rms else cMo
