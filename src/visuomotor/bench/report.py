@@ -975,6 +975,11 @@ def _section_random(ctx: _Ctx, summary: list[dict[str, Any]]) -> list[Block]:
               "Success rate [Wilson 95 % CI] · median iterations of the successful runs."),
         Table(["level"] + [_name(m) for m in methods], t2,
               "Median final position error of the successful runs (mm) · median camera path (m)."),
+        Para("The final errors are those left when the image error first satisfies the stop rule Σe² < 1e-4 "
+             "(the ViSP tutorial threshold). For a 0.12 m tag at 0.6 m that rule still allows centimetres along "
+             "the weakly observable translation/rotation direction; every law keeps converging to the true goal "
+             "(the error shrinks ~10× per 100× tighter threshold), and the laws differ in how fast they remove that "
+             "last component (slowest: the partitioned law), not in where they end."),
     ]
     series = {m: {} for m in methods}  # method → axis → [(value, summary row)]
     for (lev, m), s in cell.items():
