@@ -201,3 +201,13 @@ def test_off_centre_target_points():
     assert pose_from_vector(start)[2, 3] < 0  # the origin is behind the camera
     r = simulate(scenario_from_dict({"target": {"points": pts}, "initial": {"cMo": start}, "desired": {"cdMo": goal}}))
     assert r.summary["converged"]
+
+
+def test_atomic_json_writes_nan_as_null(tmp_path):
+    import json
+
+    from visuomotor.io import write_json_atomic
+
+    p = write_json_atomic(tmp_path / "a" / "r.json", {"x": np.array([1.0, np.nan]), "k": np.int64(3), "b": np.bool_(True)})
+    assert json.loads(p.read_text()) == {"x": [1.0, None], "k": 3, "b": True}
+    assert not list((tmp_path / "a").glob("*.tmp"))
