@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numpy as np
 
 from visuomotor.features import point_interaction
 from visuomotor.servo.base import ControlLaw, FloatArray, Measurement, pinv

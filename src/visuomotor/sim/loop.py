@@ -37,7 +37,7 @@ from visuomotor.robots.serial import manipulability_from_jacobian
 from visuomotor.servo.guard import RZ_PI, choose_goal
 from visuomotor.sim.scenario import CameraConfig, Scenario
 from visuomotor.sim.target import SecondArmTarget, TargetMotion, TrajectoryTarget
-from visuomotor.spatial import exp_map, inverse, pose_from_vector, pose_to_vector, thetau_from_rotation
+from visuomotor.spatial import exp_map, inverse, pose_from_vector, pose_to_vector
 from visuomotor.vision import PoseEstimationError, estimate_pose
 
 FloatArray = NDArray[np.float64]
