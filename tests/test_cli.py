@@ -48,7 +48,7 @@ def test_bench_round_trip_and_resume(tmp_path):
     assert main(["bench", "servo", "--quick", "--suites", "case1", "--out", str(out), "--workers", "1",
                  "--no-progress"]) == 0
     res = json.loads((out / "results.json").read_text())
-    assert len(res["records"]) == 15 and (out / "report.html").is_file() and (out / "report.md").is_file()
+    assert len(res["records"]) == 19 and (out / "report.html").is_file() and (out / "report.md").is_file()
     assert all(r["joint_limit_violations"] == 0 for r in res["records"])
     lines = (out / "partial.jsonl").read_text().splitlines()
     (out / "partial.jsonl").write_text("\n".join(lines[:5]) + "\n{\"torn")  # interrupted mid-write

@@ -127,3 +127,33 @@ def test_ik_reaches_a_reachable_pose():
     assert res.success and res.position_error_m < 1e-5
     far = PANDA.fk(PANDA.q_home) @ pose_from_vector([0, 0, 3.0, 0, 0, 0])
     assert not solve_ik(PANDA, far, PANDA.q_home, max_iterations=100).success
+
+
+def test_joint_limit_avoidance_pushes_away_without_disturbing_the_task():
+    from visuomotor.kinematics.limits import joint_limit_avoidance
+
+    qmin, qmax = PANDA.q_min, PANDA.q_max
+    mid = 0.5 * (qmin + qmax)
+    assert np.allclose(joint_limit_avoidance(mid, qmin, qmax), 0.0)
+    near = mid.copy()
+    near[1] = qmin[1] + 0.02 * (qmax[1] - qmin[1])
+    near[3] = qmax[3] - 0.01 * (qmax[3] - qmin[3])
+    g = joint_limit_avoidance(near, qmin, qmax)
+    assert g[1] > 0 and g[3] < 0 and np.count_nonzero(g) == 2
+    # finite-difference check: it is −∂H/∂q
+    def H(q):
+        w = 0.1 * (qmax - qmin)
+        return float(np.sum(((np.maximum(0, qmin + w - q) + np.maximum(0, q - qmax + w)) / w) ** 2))
+    h = 1e-7
+    fd = np.array([-(H(near + h * e) - H(near - h * e)) / (2 * h) for e in np.eye(7)])
+    assert np.allclose(fd, g, rtol=1e-5, atol=1e-6)
+    eMc = np.eye(4)
+    q = PANDA.q_home.copy()
+    q[0] = qmax[0] - 0.05
+    v = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.02])
+    base = EyeInHandController(PANDA, eMc, null_space_gain=0.0).command(q, v, 0.025)
+    jl = EyeInHandController(PANDA, eMc, null_space_gain=0.0, joint_limit_gain=1.0).command(q, v, 0.025)
+    J = PANDA.jacobian(q, "flange")
+    assert np.allclose(J @ jl.qd, J @ base.qd, atol=1e-9) and jl.qd[0] < base.qd[0]
+    with pytest.raises(ValueError, match="band"):
+        joint_limit_avoidance(mid, qmin, qmax, band=0.7)

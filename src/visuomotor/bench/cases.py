@@ -125,6 +125,12 @@ def case1_cases(quick: bool) -> list[Case]:
         for label in THESIS_METHODS + ["hdvs_as_coded"]:
             cases.append(Case(f"case1/{name}/{label}", "case1", name, label, 0,
                               _with_method(_panda_base(name, cMo), label), keep_trace=True))
+    # the joint-limit-bound case again with the joint-limit avoidance secondary task (not in the thesis)
+    name = "c1_far_roll_jl_avoidance"
+    for label in THESIS_METHODS:
+        sc = _with_method(_panda_base(name, CASE1["c1_far_roll"]), label)
+        sc["robot"] = {"name": "panda", "null_space": {"joint_limit_gain": 1.0}}
+        cases.append(Case(f"case1/{name}/{label}", "case1", name, label, 0, sc, keep_trace=True))
     return cases
 
 

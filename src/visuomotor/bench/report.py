@@ -57,7 +57,8 @@ THESIS_CASE3_MIN = {"hdvs": 0.0684, "ibvs_current": 0.0588, "pbvs": 0.0613, "hvs
 CASE1_CAPTIONS = {
     "c1_offset_tilt": "lateral offset with a tilt (thesis Fig. 2.10, PBVS vs HDVS)",
     "c1_roll_90": "desired features rotated 90° about the optical axis (thesis Fig. 2.11, IBVS vs HDVS)",
-    "c1_far_roll": "large depth change, tilt and roll (thesis Fig. 2.12, HVS vs HDVS)",
+    "c1_far_roll": "tilt and a large roll that drives joints 2 and 4 into their limits (thesis Fig. 2.12, HVS vs HDVS)",
+    "c1_far_roll_jl_avoidance": "the same with the joint-limit avoidance secondary task (gain 1, not in the thesis)",
 }
 HDVS_STEP_TARGET_US = 100.0
 SIM_TARGET_STEPS_PER_S = 20_000.0

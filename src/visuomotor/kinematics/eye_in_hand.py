@@ -8,7 +8,8 @@ r"""Eye-in-hand camera twist → joint velocities (thesis §2.3.2, eqs. 2.21–2
   ``eJe``) expresses the flange twist;
 * ``J_e^{†λ}`` is a damped inverse (:mod:`visuomotor.kinematics.dls`);
 * ``P`` is the exact projector ``I − J⁺J`` by default, or the thesis' leaky ``I − J^{†λ}J``; the leakage
-  ``‖J P q̇₀‖`` is reported each step;
+  ``‖J P q̇₀‖`` is reported each step; ``q̇₀`` may also carry a joint-limit avoidance term
+  (:func:`~visuomotor.kinematics.limits.joint_limit_avoidance`, off by default as in the thesis);
 * the result is scaled into the joint velocity limits and clamped so one step never crosses a position limit.
 """
 
@@ -21,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor.kinematics.dls import DampingMode, dls_solve_and_projector
-from visuomotor.kinematics.limits import enforce_joint_limits, scale_joint_velocity
+from visuomotor.kinematics.limits import enforce_joint_limits, joint_limit_avoidance, scale_joint_velocity
 from visuomotor.kinematics.nullspace import dls_projector, leakage
 from visuomotor.robots.serial import manipulability_gradient_from_jacobian
 from visuomotor.spatial import twist_transform
@@ -66,6 +67,8 @@ class EyeInHandController:
     null_space_gain: float = 0.0  # k0 of eq. 2.25; 0 disables the manipulability task
     projector: Literal["exact", "dls"] = "exact"
     joint_limit_margin: float = 0.01
+    joint_limit_gain: float = 0.0  # gain of the joint-limit avoidance secondary task; 0 disables it
+    joint_limit_band: float = 0.1  # activation band, fraction of each joint range
 
     def __post_init__(self) -> None:
         self.eVc = twist_transform(self.eMc)
@@ -79,8 +82,14 @@ class EyeInHandController:
         J_e = ks.J_flange
         qd, P_exact, w = dls_solve_and_projector(J_e, self.eVc @ v_c, self.damping, self.damping_mode)
         leak = 0.0
-        if self.null_space_gain > 0.0:
-            qd0 = self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
+        if self.null_space_gain > 0.0 or self.joint_limit_gain > 0.0:
+            qd0 = np.zeros_like(qd)
+            if self.null_space_gain > 0.0:
+                qd0 += self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
+            if self.joint_limit_gain > 0.0:
+                qd0 += self.joint_limit_gain * joint_limit_avoidance(
+                    q, self.robot.q_min, self.robot.q_max, self.joint_limit_band
+                )
             P = P_exact if self.projector == "exact" else dls_projector(J_e, self.damping)
             qd = qd + P @ qd0
             leak = leakage(J_e, P, qd0)

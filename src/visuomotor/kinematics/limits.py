@@ -1,9 +1,22 @@
 r"""Joint velocity and position limit enforcement, so no command exceeds a robot's limits.
 
+Enforcement (always on):
+
 1. :func:`scale_joint_velocity` divides the whole ``q̇`` by ``max_i |q̇_i|/q̇_max,i`` when that exceeds 1
    (direction preserved, like the twist saturation).
 2. :func:`enforce_joint_limits` then clamps each joint so that one step ``q + q̇·dt`` stays inside
    ``[q_min + margin, q_max − margin]`` (a joint already at its bound can only move back inside).
+
+Avoidance (optional secondary task, :func:`joint_limit_avoidance`): the gradient of a cost that is zero in the
+middle of each range and grows quadratically inside an activation band of width ``ρ·Δq`` at either end
+(gradient projection, Liégeois 1977, with an activation band as in Marey & Chaumette 2010),
+
+.. math::
+    H(q) = \sum_i \Big(\frac{\max(0,\, q_{l,i} - q_i) + \max(0,\, q_i - q_{u,i})}{ρ Δq_i}\Big)^2,\quad
+    q_{l} = q_{min} + ρΔq,\; q_{u} = q_{max} − ρΔq,
+
+and the secondary velocity ``−∂H/∂q`` is projected into the null space of the primary task like the
+manipulability gradient.
 """
 
 from __future__ import annotations
@@ -32,3 +45,13 @@ def enforce_joint_limits(
     hi = np.maximum(hi, 0.0)
     out = np.clip(qd, lo, hi)
     return out, out != qd
+
+
+def joint_limit_avoidance(q: FloatArray, q_min: FloatArray, q_max: FloatArray, band: float = 0.1) -> FloatArray:
+    """``−∂H/∂q`` of the activation-band cost above (rad⁻¹ units; 0 away from the limits, smooth at the band)."""
+    if not 0.0 < band < 0.5:
+        raise ValueError(f"joint-limit avoidance band must be within (0, 0.5) of the range, got {band}")
+    width = band * (q_max - q_min)
+    lower = np.maximum(0.0, q_min + width - q)
+    upper = np.maximum(0.0, q - (q_max - width))
+    return 2.0 * (lower - upper) / (width * width)

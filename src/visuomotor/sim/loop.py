@@ -163,6 +163,8 @@ class Simulation:
                 self.robot, self.eMc, damping=sc.robot.dls.damping, damping_mode=sc.robot.dls.mode,
                 null_space_gain=sc.robot.null_space.gain if sc.robot.null_space.enabled else 0.0,
                 projector=sc.robot.null_space.projector, joint_limit_margin=sc.robot.joint_limit_margin,
+                joint_limit_gain=sc.robot.null_space.joint_limit_gain if sc.robot.null_space.enabled else 0.0,
+                joint_limit_band=sc.robot.null_space.joint_limit_band,
             )
             wMc0 = self.robot.fk(self.q0) @ self.eMc
         else:

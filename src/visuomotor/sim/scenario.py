@@ -173,6 +173,8 @@ class NullSpaceConfig(_Strict):
     enabled: bool = True
     gain: float = Field(10.0, ge=0.0, le=1e3)
     projector: Literal["exact", "dls"] = "exact"
+    joint_limit_gain: float = Field(0.0, ge=0.0, le=1e3)  # joint-limit avoidance in the same null space (off)
+    joint_limit_band: float = Field(0.1, gt=0.0, lt=0.5)
 
 
 class RobotConfig(_Strict):
