@@ -69,8 +69,9 @@ def control_step_timings(repeat: int = 2000) -> dict[str, Any]:
     return out
 
 
-def simulator_throughput(steps: int = 3000) -> dict[str, Any]:
-    """Closed-loop steps per second (everything: projection, noise, pose estimation, law, integration)."""
+def simulator_throughput(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
+    """Closed-loop steps per second (everything: projection, noise, pose estimation, law, integration,
+    recording and the run summary); the median over ``repeats`` runs of ``steps`` steps."""
     out: dict[str, Any] = {}
     for robot in (None, "panda"):
         for label in ("ibvs_current", "hdvs"):
@@ -84,10 +85,14 @@ def simulator_throughput(steps: int = 3000) -> dict[str, Any]:
                     "pose_estimation": pose_est, "dt": 0.005,
                 }
                 sim = Simulation(scenario_from_dict(data))
-                t0 = time.perf_counter()
-                res = sim.run()
-                wall = time.perf_counter() - t0
-                n = res.summary["iterations"] + 1
+                rates = []
+                for _ in range(repeats):  # median of repeated runs: this machine's timings are noisy
+                    t0 = time.perf_counter()
+                    res = sim.run()
+                    wall = time.perf_counter() - t0
+                    n = res.summary["iterations"] + 1
+                    rates.append(n / wall)
                 key = f"{'free_camera' if robot is None else robot}/{label}/pose_{pose_est}"
-                out[key] = {"steps": n, "steps_per_s": n / wall, "status": res.summary["status"]}
+                out[key] = {"steps": n, "steps_per_s": float(np.median(rates)), "steps_per_s_best": float(max(rates)),
+                            "repeats": repeats, "status": res.summary["status"]}
     return out

@@ -1101,11 +1101,13 @@ def _section_perf(ctx: _Ctx) -> list[Block]:
             sps = _num((d or {}).get("steps_per_s"))
             rates.append((key, sps))
             rows.append([robot.replace("_", " "), _name(law), pose.replace("pose_", ""), fmt(d.get("steps"), ".0f"),
-                         fmt(sps, ",.0f"), _met(None if sps is None else sps >= SIM_TARGET_STEPS_PER_S)])
-        blocks.append(Table(["robot", "law", "pose estimation", "steps", "steps/s",
-                             f"target ≥ {SIM_TARGET_STEPS_PER_S:,.0f}"], rows,
+                         fmt(sps, ",.0f"), fmt(_num((d or {}).get("steps_per_s_best")), ",.0f"),
+                         _met(None if sps is None else sps >= SIM_TARGET_STEPS_PER_S)])
+        blocks.append(Table(["robot", "law", "pose estimation", "steps per run", "steps/s (median)", "best run",
+                             f"target ≥ {SIM_TARGET_STEPS_PER_S:,.0f} (median)"], rows,
                             "Closed-loop simulator throughput on one core (projection, noise, pose estimation, law, "
-                            "integration)."))
+                            "integration, recording), median over repeated runs; 'pose estimation: true' gives the "
+                            "law the exact pose instead of estimating it from the corners."))
         valid = [(k, v) for k, v in rates if v is not None]
         if valid:
             best = max(valid, key=lambda kv: kv[1])
