@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor.kinematics.dls import DampingMode, dls_solve_and_projector
-from visuomotor.kinematics.limits import enforce_joint_limits, joint_limit_avoidance, scale_joint_velocity
-from visuomotor.kinematics.nullspace import dls_projector, leakage
+from visuomotor.kinematics.limits import _enforce, _scale, joint_limit_avoidance
+from visuomotor.kinematics.nullspace import dls_projector
 from visuomotor.robots.serial import manipulability_gradient_from_jacobian
 from visuomotor.spatial import twist_transform
 
@@ -83,18 +83,16 @@ class EyeInHandController:
         qd, P_exact, w = dls_solve_and_projector(J_e, self.eVc @ v_c, self.damping, self.damping_mode)
         leak = 0.0
         if self.null_space_gain > 0.0 or self.joint_limit_gain > 0.0:
-            qd0 = np.zeros_like(qd)
-            if self.null_space_gain > 0.0:
-                qd0 += self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
+            qd0 = (self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
+                   if self.null_space_gain > 0.0 else np.zeros_like(qd))
             if self.joint_limit_gain > 0.0:
                 qd0 += self.joint_limit_gain * joint_limit_avoidance(
                     q, self.robot.q_min, self.robot.q_max, self.joint_limit_band
                 )
             P = P_exact if self.projector == "exact" else dls_projector(J_e, self.damping)
-            qd = qd + P @ qd0
-            leak = leakage(J_e, P, qd0)
-        qd, scale = scale_joint_velocity(qd, self.robot.qd_max)
-        qd, clamped = enforce_joint_limits(
-            q, qd, dt, self.robot.q_min, self.robot.q_max, self.joint_limit_margin
-        )
+            Pqd0 = P @ qd0
+            qd = qd + Pqd0
+            leak = float(np.linalg.norm(J_e @ Pqd0))  # ‖J P q̇0‖, see visuomotor.kinematics.nullspace.leakage
+        qd, scale = _scale(qd, self.robot.qd_max)
+        qd, clamped = _enforce(q, qd, float(dt), self.robot.q_min, self.robot.q_max, self.joint_limit_margin)
         return JointCommand(qd=qd, manipulability=w, leakage=leak, velocity_scale=scale, clamped=clamped, wMf=ks.wMf)

@@ -24,27 +24,49 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from visuomotor._jit import jit
+
 FloatArray = NDArray[np.float64]
+
+
+@jit
+def _scale(qd: FloatArray, qd_max: FloatArray) -> tuple[FloatArray, float]:
+    ratio = 0.0
+    for i in range(qd.shape[0]):
+        ratio = max(ratio, abs(qd[i]) / qd_max[i])
+    if ratio > 1.0:
+        return qd / ratio, ratio
+    return qd.copy(), 1.0
+
+
+@jit
+def _enforce(
+    q: FloatArray, qd: FloatArray, dt: float, q_min: FloatArray, q_max: FloatArray, margin: float
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    out = qd.copy()
+    clamped = np.zeros(qd.shape[0], dtype=np.bool_)
+    for i in range(qd.shape[0]):
+        lo = min((q_min[i] + margin - q[i]) / dt, 0.0)  # a joint outside the band may always move back
+        hi = max((q_max[i] - margin - q[i]) / dt, 0.0)
+        if out[i] < lo:
+            out[i], clamped[i] = lo, True
+        elif out[i] > hi:
+            out[i], clamped[i] = hi, True
+    return out, clamped
 
 
 def scale_joint_velocity(qd: FloatArray, qd_max: FloatArray) -> tuple[FloatArray, float]:
     """Uniformly scale ``qd`` into ``|qd_i| ≤ qd_max_i``; returns ``(qd, scale ≥ 1)``."""
-    ratio = float(np.max(np.abs(qd) / qd_max))
-    if ratio > 1.0:
-        return qd / ratio, ratio
-    return qd, 1.0
+    out, ratio = _scale(np.asarray(qd, dtype=float), np.asarray(qd_max, dtype=float))
+    return out, float(ratio)
 
 
 def enforce_joint_limits(
     q: FloatArray, qd: FloatArray, dt: float, q_min: FloatArray, q_max: FloatArray, margin: float = 0.0
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Clamp ``qd`` so that ``q + qd·dt ∈ [q_min + margin, q_max − margin]``; returns ``(qd, clamped mask)``."""
-    lo = (q_min + margin - q) / dt
-    hi = (q_max - margin - q) / dt
-    lo = np.minimum(lo, 0.0)  # a joint outside the band may always move back towards it
-    hi = np.maximum(hi, 0.0)
-    out = np.clip(qd, lo, hi)
-    return out, out != qd
+    return _enforce(np.asarray(q, dtype=float), np.asarray(qd, dtype=float), float(dt),
+                    np.asarray(q_min, dtype=float), np.asarray(q_max, dtype=float), float(margin))
 
 
 def joint_limit_avoidance(q: FloatArray, q_min: FloatArray, q_max: FloatArray, band: float = 0.1) -> FloatArray:

@@ -21,7 +21,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor._jit import jit
-from visuomotor.features.point import _point_interaction
 from visuomotor.spatial import homogeneous
 from visuomotor.spatial.transforms import _exp_map
 
@@ -68,25 +67,63 @@ def homography_pose(s: FloatArray, points_o: FloatArray) -> FloatArray:
 
 
 @jit
+def _solve_spd6(A: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve the 6×6 symmetric positive-definite system ``A x = b`` by Cholesky (``A`` is overwritten)."""
+    n = 6
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        d = math.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            v = A[i, j]
+            for k in range(j):
+                v -= A[i, k] * A[j, k]
+            A[i, j] = v / d
+    y = np.empty(n)
+    for i in range(n):
+        v = b[i]
+        for k in range(i):
+            v -= A[i, k] * y[k]
+        y[i] = v / A[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        v = y[i]
+        for k in range(i + 1, n):
+            v -= A[k, i] * x[k]
+        x[i] = v / A[i, i]
+    return x
+
+
+@jit
 def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol: float) -> tuple[FloatArray, float, bool]:
+    """Gauss–Newton on the reprojection error, normal equations accumulated point by point."""
     n = P.shape[0]
-    target = s.ravel()
-    xy = np.empty((n, 2))
-    Z = np.empty(n)
+    Li = np.empty((2, 6))
     for _ in range(iterations):
+        A = np.zeros((6, 6))
+        g = np.zeros(6)
         for i in range(n):
             X = cMo[0, 0] * P[i, 0] + cMo[0, 1] * P[i, 1] + cMo[0, 2] * P[i, 2] + cMo[0, 3]
             Y = cMo[1, 0] * P[i, 0] + cMo[1, 1] * P[i, 1] + cMo[1, 2] * P[i, 2] + cMo[1, 3]
-            Z[i] = cMo[2, 0] * P[i, 0] + cMo[2, 1] * P[i, 1] + cMo[2, 2] * P[i, 2] + cMo[2, 3]
-            if Z[i] <= 0.0:
+            Z = cMo[2, 0] * P[i, 0] + cMo[2, 1] * P[i, 1] + cMo[2, 2] * P[i, 2] + cMo[2, 3]
+            if Z <= 0.0:
                 return cMo, np.inf, False
-            xy[i, 0], xy[i, 1] = X / Z[i], Y / Z[i]
-        r = xy.ravel() - target
-        L = _point_interaction(xy, Z)
-        A = L.T @ L
-        for k in range(6):
-            A[k, k] += 1e-12
-        v = np.linalg.solve(A, L.T @ r)
+            x, y, iz = X / Z, Y / Z, 1.0 / Z
+            rx, ry = x - s[i, 0], y - s[i, 1]
+            # point interaction matrix rows (see visuomotor.features.point)
+            Li[0, 0], Li[0, 1], Li[0, 2], Li[0, 3], Li[0, 4], Li[0, 5] = -iz, 0.0, x * iz, x * y, -(1.0 + x * x), y
+            Li[1, 0], Li[1, 1], Li[1, 2], Li[1, 3], Li[1, 4], Li[1, 5] = 0.0, -iz, y * iz, 1.0 + y * y, -x * y, -x
+            for a in range(6):
+                g[a] += Li[0, a] * rx + Li[1, a] * ry
+                for c in range(a, 6):
+                    A[a, c] += Li[0, a] * Li[0, c] + Li[1, a] * Li[1, c]
+        for a in range(6):
+            A[a, a] += 1e-12
+            for c in range(a):
+                A[a, c] = A[c, a]
+        v = _solve_spd6(A, g)
         cMo = _exp_map(v, 1.0) @ cMo  # camera moved by −v: cMo ← exp(−v)⁻¹·cMo = exp(v)·cMo
         if v @ v < tol:
             break
@@ -124,18 +161,18 @@ def estimate_pose(
     Seeds Gauss–Newton with ``previous`` when given (tracking), otherwise with :func:`homography_pose`.
     Falls back to the homography seed if tracking from ``previous`` fails.
     """
-    s = np.asarray(s, dtype=float)
-    if not np.all(np.isfinite(s)):
+    s = np.ascontiguousarray(s, dtype=float)
+    points_o = np.ascontiguousarray(points_o, dtype=float)
+    if not math.isfinite(float(s.sum())):
         raise PoseEstimationError("image points must be finite to estimate a pose")
     tracked: FloatArray | None = None
     rms_tracked = np.inf
     if previous is not None:
-        try:
-            tracked, rms_tracked = refine_pose(s, points_o, previous, iterations=iterations)
-            if rms_tracked < TRACKING_RMS:
-                return tracked
-        except (PoseEstimationError, np.linalg.LinAlgError):
-            tracked = None
+        tracked, rms_tracked, ok = _refine(s, points_o, np.array(previous, dtype=float), int(iterations), 1e-10)
+        if ok and rms_tracked < TRACKING_RMS:
+            return tracked
+        if not ok:
+            tracked, rms_tracked = None, np.inf
     # no previous pose, or tracking looks suspicious (a wrong local minimum): re-seed and keep the better one
     try:
         cMo, rms = refine_pose(s, points_o, homography_pose(s, points_o), iterations=iterations)
