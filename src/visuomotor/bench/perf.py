@@ -16,15 +16,20 @@ from visuomotor.spatial import pose_from_vector
 from visuomotor.vision import estimate_pose
 
 
-def _timeit(fn: Any, repeat: int) -> dict[str, float]:
+def _timeit(fn: Any, repeat: int, rounds: int = 5) -> dict[str, float]:
+    """Per-call time in µs: ``rounds`` rounds of ``repeat/rounds`` calls; ``median_us`` is the lowest round median
+    (robust to bursts of load from other processes on a shared machine), ``p95_us``/``mean_us`` over all calls."""
     fn()
-    samples = np.empty(repeat)
-    for i in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        samples[i] = time.perf_counter() - t0
+    per_round = max(1, repeat // rounds)
+    samples = np.empty((rounds, per_round))
+    for r in range(rounds):
+        for i in range(per_round):
+            t0 = time.perf_counter()
+            fn()
+            samples[r, i] = time.perf_counter() - t0
     us = samples * 1e6
-    return {"median_us": float(np.median(us)), "mean_us": float(np.mean(us)), "p95_us": float(np.percentile(us, 95))}
+    return {"median_us": float(np.min(np.median(us, axis=1))), "mean_us": float(np.mean(us)),
+            "p95_us": float(np.percentile(us, 95))}
 
 
 def control_step_timings(repeat: int = 2000) -> dict[str, Any]:

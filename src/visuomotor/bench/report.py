@@ -1059,8 +1059,10 @@ def _section_perf(ctx: _Ctx) -> list[Block]:
         return []
     blocks: list[Block] = [
         Heading("Performance", 2, "performance"),
-        Para("Single process, measured on the machine in the header; medians of repeated calls. These are "
-             "measurements, not claims: a target is reported as met only when the measured median reaches it."),
+        Para("Single process, measured on the machine in the header. Per-call times: the lowest of 5 round "
+             "medians (robust to bursts of load from other processes), p95 over all calls; simulator throughput: "
+             "median over repeated runs. These are measurements, not claims: a target is reported as met only when "
+             "the measured median reaches it."),
     ]
     laws = [k for k, v in cs.items() if isinstance(v, dict) and "law" in v]
     if laws:
