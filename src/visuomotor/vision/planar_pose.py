@@ -97,6 +97,14 @@ def _solve_spd6(A: FloatArray, b: FloatArray) -> FloatArray:
 
 
 @jit
+def _transform(T: FloatArray, P: FloatArray, i: int) -> tuple[float, float, float]:
+    """Point ``P[i]`` expressed in the frame of ``T`` (``T @ [P[i], 1]``)."""
+    x, y, z = P[i, 0], P[i, 1], P[i, 2]
+    return (T[0, 0] * x + T[0, 1] * y + T[0, 2] * z + T[0, 3], T[1, 0] * x + T[1, 1] * y + T[1, 2] * z + T[1, 3],
+            T[2, 0] * x + T[2, 1] * y + T[2, 2] * z + T[2, 3])
+
+
+@jit
 def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol: float) -> tuple[FloatArray, float, bool]:
     """Gauss–Newton on the reprojection error, normal equations accumulated point by point."""
     n = P.shape[0]
@@ -105,9 +113,7 @@ def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol:
         A = np.zeros((6, 6))
         g = np.zeros(6)
         for i in range(n):
-            X = cMo[0, 0] * P[i, 0] + cMo[0, 1] * P[i, 1] + cMo[0, 2] * P[i, 2] + cMo[0, 3]
-            Y = cMo[1, 0] * P[i, 0] + cMo[1, 1] * P[i, 1] + cMo[1, 2] * P[i, 2] + cMo[1, 3]
-            Z = cMo[2, 0] * P[i, 0] + cMo[2, 1] * P[i, 1] + cMo[2, 2] * P[i, 2] + cMo[2, 3]
+            X, Y, Z = _transform(cMo, P, i)
             if Z <= 0.0:
                 return cMo, np.inf, False
             x, y, iz = X / Z, Y / Z, 1.0 / Z
@@ -129,9 +135,7 @@ def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol:
             break
     sq = 0.0
     for i in range(n):
-        X = cMo[0, 0] * P[i, 0] + cMo[0, 1] * P[i, 1] + cMo[0, 2] * P[i, 2] + cMo[0, 3]
-        Y = cMo[1, 0] * P[i, 0] + cMo[1, 1] * P[i, 1] + cMo[1, 2] * P[i, 2] + cMo[1, 3]
-        Zi = cMo[2, 0] * P[i, 0] + cMo[2, 1] * P[i, 1] + cMo[2, 2] * P[i, 2] + cMo[2, 3]
+        X, Y, Zi = _transform(cMo, P, i)
         if Zi <= 0.0:
             return cMo, np.inf, False
         sq += (X / Zi - s[i, 0]) ** 2 + (Y / Zi - s[i, 1]) ** 2
