@@ -77,6 +77,71 @@ def _cmd_bench_servo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bar(desc: str, enabled: bool) -> tuple[object, object]:
+    from tqdm import tqdm
+
+    bar = tqdm(desc=desc, disable=not enabled, unit="step")
+
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    return bar, update
+
+
+def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
+    from visuomotor.learn.hdvs_data import HDVSDataConfig, generate, save_dataset
+
+    try:
+        cfg = HDVSDataConfig(n_samples=args.samples, noise_px=args.noise_px, seed=args.seed,
+                             desired_cdMo=args.desired, tag_size=args.tag_size)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    bar, update = _bar("generate", not args.no_progress)
+    data = generate(cfg, progress=update)
+    bar.close()  # type: ignore[attr-defined]
+    print(f"wrote {save_dataset(data, args.out)} ({data['X_train'].shape[0]} train / {data['X_test'].shape[0]} test)")
+    return 0
+
+
+def _cmd_lolimot_fit(args: argparse.Namespace) -> int:
+    from visuomotor.learn import LolimotRegressor
+    from visuomotor.learn.hdvs_data import load_dataset
+
+    data = load_dataset(args.data)
+    mm = args.max_models[0] if len(args.max_models) == 1 else args.max_models
+    try:
+        model = LolimotRegressor(max_models=mm, k_sigma=args.k_sigma, rmse_target=args.rmse_target,
+                                 validation_fraction=args.validation_fraction,
+                                 select="validation" if args.validation_fraction > 0 else "last", n_jobs=args.jobs)
+        bar, update = _bar("fit", not args.no_progress)
+        model.fit(data["X_train"], data["y_train"], progress=update, eval_set=(data["X_test"], data["y_test"]))
+        bar.close()  # type: ignore[attr-defined]
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    meta = {"dataset": str(args.data), "s_star": data["meta"]["s_star"], "Z_star": data["meta"]["Z_star"],
+            "data_config": data["meta"]["config"], "targets": data["meta"]["targets"]}
+    path = model.save(args.out, metadata=meta)
+    rmse = model.rmse(data["X_test"], data["y_test"])
+    print(f"fitted {model.n_models_} local models in {model.fit_time_s_:.1f} s; test RMSE {', '.join(f'{x:.4f}' for x in rmse)}")
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_lolimot_evaluate(args: argparse.Namespace) -> int:
+    from visuomotor.bench.lolimot import evaluate
+    from visuomotor.learn import LolimotRegressor
+    from visuomotor.learn.hdvs_data import load_dataset
+
+    model = LolimotRegressor.load(args.model)
+    report = evaluate(model, load_dataset(args.data), Path(args.out), anchors=not args.no_anchors)
+    print(f"report: {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="visuomotor", description="Vision-guided robot manipulation toolkit.")
     p.add_argument("--version", action="store_true", help="print the version and exit")
@@ -106,6 +171,39 @@ def build_parser() -> argparse.ArgumentParser:
     pbs.add_argument("--no-resume", action="store_true", help="ignore DIR/partial.jsonl and start over")
     pbs.add_argument("--no-progress", action="store_true", help="no progress bar")
     pbs.set_defaults(func=_cmd_bench_servo)
+
+    pl = sub.add_parser("lolimot", help="LoLiMoT approximation of the HDVS law (thesis §2.3.3)",
+                        description="Generate HDVS training data, fit LoLiMoT networks, evaluate them against anchors.")
+    lsub = pl.add_subparsers(dest="lolimot")
+    pg = lsub.add_parser("generate", help="sample feature errors and analytic HDVS velocities",
+                         description="Writes an .npz with X_train, y_train, X_test, y_test (70/30) and metadata.")
+    pg.add_argument("--out", default="out/lolimot/hdvs_data.npz")
+    pg.add_argument("--samples", type=int, default=76_000, help="number of samples (thesis: 76000)")
+    pg.add_argument("--noise-px", type=float, default=1.0, help="Gaussian input noise on the training split (px)")
+    pg.add_argument("--tag-size", type=float, default=0.12, help="tag edge (m)")
+    pg.add_argument("--desired", type=float, nargs=6, default=[0.0, 0.0, 0.4, 0.0, 0.0, 0.0],
+                    metavar=("TX", "TY", "TZ", "TUX", "TUY", "TUZ"), help="desired pose cdMo (m, rad)")
+    pg.add_argument("--seed", type=int, default=0)
+    pg.add_argument("--no-progress", action="store_true")
+    pg.set_defaults(func=_cmd_lolimot_generate)
+    pf = lsub.add_parser("fit", help="fit one LoLiMoT tree per output", description="Fit and save a model (.npz).")
+    pf.add_argument("--data", required=True)
+    pf.add_argument("--out", default="out/lolimot/hdvs_lolimot.npz")
+    pf.add_argument("--max-models", type=int, nargs="+", default=[10], help="one value, or one per output")
+    pf.add_argument("--k-sigma", type=float, default=1.0 / 3.0)
+    pf.add_argument("--rmse-target", type=float, default=None, help="stop a tree at this training RMSE")
+    pf.add_argument("--validation-fraction", type=float, default=0.0,
+                    help="> 0: hold out this share of the training split and keep the best number of models")
+    pf.add_argument("--jobs", type=int, default=2, help="processes (one tree per output)")
+    pf.add_argument("--no-progress", action="store_true")
+    pf.set_defaults(func=_cmd_lolimot_fit)
+    pe = lsub.add_parser("evaluate", help="RMSE curves, timings and scikit-learn anchors",
+                         description="Writes DIR/lolimot.json, lolimot.md, lolimot.html and figures.")
+    pe.add_argument("--data", required=True)
+    pe.add_argument("--model", required=True)
+    pe.add_argument("--out", default="out/lolimot")
+    pe.add_argument("--no-anchors", action="store_true", help="skip the MLP and gradient-boosting anchors")
+    pe.set_defaults(func=_cmd_lolimot_evaluate)
     return p
 
 
@@ -118,8 +216,8 @@ def main(argv: list[str] | None = None) -> int:
         print(__version__)
         return 0
     if not hasattr(args, "func"):
-        if args.command == "bench":
-            parser.parse_args(["bench", "--help"])
+        if args.command in ("bench", "lolimot"):
+            parser.parse_args([args.command, "--help"])
         parser.print_help()
         return 2
     return int(args.func(args))

@@ -1,0 +1,137 @@
+r"""Training data for the learned HDVS law (thesis §2.3.3): feature errors → analytic HDVS camera velocities.
+
+The thesis gathered 76,000 feature-error sets by moving a camera by hand so that the four tag corners covered
+the 640×480 image, computed the HDVS velocities of eqs. 2.17 + 2.20 with an accurate calibration, added
+zero-mean Gaussian noise (σ = 1, unit unstated: we use pixels, errata A18) to the inputs and split 70/30.
+
+Here the camera poses are sampled instead: the tag centre is placed uniformly over the image (with a margin so
+that every corner stays visible), the depth uniformly in ``depth_range``, the roll about the optical axis in
+``±roll_max`` and the tilts in ``±tilt_max``; samples whose corners leave the image are rejected. For each pose
+``s`` (normalized, true calibrated camera), ``e = s − s*`` and the HDVS *direction* ``d`` (``v_c = −λ d``, i.e. the
+camera velocity per unit gain, m/s and rad/s) are computed with the exact pose. The gain stays outside the
+network, so a model serves any gain schedule. Inputs of the training split get pixel noise; the test split is
+clean (it measures how well the network reproduces the analytic law).
+
+The mapping depends on the desired configuration ``s*`` (thesis §6.2.1): it is stored with the data and the model,
+and :class:`~visuomotor.learn.hdvs_nn.HDVSNN` refuses to run with another one.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from visuomotor.camera import PinholeCamera
+from visuomotor.camera.pinhole import project_points
+from visuomotor.servo import HDVS, Measurement
+from visuomotor.spatial import pose_from_vector, rotation_from_thetau, homogeneous
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class HDVSDataConfig:
+    """What the generator samples (SI units; angles in radians)."""
+
+    n_samples: int = 76_000
+    train_fraction: float = 0.7
+    noise_px: float = 1.0
+    seed: int = 0
+    tag_size: float = 0.12
+    camera: dict[str, float] = field(default_factory=lambda: {"px": 554.256, "py": 554.256, "u0": 320.0, "v0": 240.0,
+                                                              "width": 640, "height": 480})
+    desired_cdMo: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.4, 0.0, 0.0, 0.0])
+    depth_range: tuple[float, float] = (0.25, 0.8)
+    roll_max: float = float(np.deg2rad(135.0))
+    tilt_max: float = float(np.deg2rad(30.0))
+    margin_px: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not 10 <= self.n_samples <= 10_000_000:
+            raise ValueError(f"n_samples must be within [10, 1e7], got {self.n_samples}")
+        if not 0.05 <= self.train_fraction <= 0.95:
+            raise ValueError(f"train_fraction must be within [0.05, 0.95], got {self.train_fraction}")
+        if not 0.0 <= self.noise_px <= 20.0:
+            raise ValueError(f"noise_px must be within [0, 20] px, got {self.noise_px}")
+        lo, hi = self.depth_range
+        if not 0.05 <= lo < hi <= 20.0:
+            raise ValueError(f"depth_range must satisfy 0.05 ≤ lo < hi ≤ 20 m, got {self.depth_range}")
+        if not 0.0 <= self.roll_max < np.pi:
+            raise ValueError(f"roll_max must be within [0, π) rad (θu is discontinuous at π), got {self.roll_max}")
+
+
+def tag_points(size: float) -> FloatArray:
+    h = 0.5 * size
+    return np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
+
+
+def sample_poses(cfg: HDVSDataConfig, rng: np.random.Generator, n: int) -> list[FloatArray]:
+    """``n`` poses ``cMo`` with every corner at least ``margin_px`` inside the image."""
+    cam = PinholeCamera(**cfg.camera)  # type: ignore[arg-type]
+    P = tag_points(cfg.tag_size)
+    poses: list[FloatArray] = []
+    while len(poses) < n:
+        Z = rng.uniform(*cfg.depth_range)
+        u, v = rng.uniform(0, cam.width), rng.uniform(0, cam.height)
+        t = np.array([(u - cam.u0) / cam.px * Z, (v - cam.v0) / cam.py * Z, Z])
+        R = rotation_from_thetau([rng.uniform(-cfg.tilt_max, cfg.tilt_max), rng.uniform(-cfg.tilt_max, cfg.tilt_max), 0.0])
+        R = R @ rotation_from_thetau([0.0, 0.0, rng.uniform(-cfg.roll_max, cfg.roll_max)])
+        T = homogeneous(R, t)
+        uv, zmin = cam.project_from_pose(T, P)
+        if zmin > 0.05 and cam.all_in_image(uv, cfg.margin_px):
+            poses.append(T)
+    return poses
+
+
+def generate(cfg: HDVSDataConfig, progress: Any = None) -> dict[str, Any]:
+    """Arrays ``X_train, y_train, X_test, y_test`` (inputs: 8 feature errors; targets: 6-vector ``d``) + metadata."""
+    rng = np.random.default_rng(cfg.seed)
+    cam = PinholeCamera(**cfg.camera)  # type: ignore[arg-type]
+    P = tag_points(cfg.tag_size)
+    cdMo = pose_from_vector(cfg.desired_cdMo)
+    s_star, Z_star = project_points(cdMo, P)
+    law = HDVS()
+    X = np.empty((cfg.n_samples, 8))
+    Y = np.empty((cfg.n_samples, 6))
+    chunk = max(1, cfg.n_samples // 100)
+    for start in range(0, cfg.n_samples, chunk):
+        poses = sample_poses(cfg, rng, min(chunk, cfg.n_samples - start))
+        for k, cMo in enumerate(poses):
+            s, Z = project_points(cMo, P)
+            m = Measurement(s, s_star, Z, Z_star, cMo, cdMo, P)
+            e = m.image_error()
+            X[start + k] = e
+            Y[start + k] = law.direction(m, e)
+        if progress is not None:
+            progress(min(start + chunk, cfg.n_samples), cfg.n_samples)
+    n_train = int(round(cfg.train_fraction * cfg.n_samples))
+    X_train, X_test = X[:n_train].copy(), X[n_train:].copy()
+    if cfg.noise_px > 0.0:  # pixel noise on each coordinate, converted to normalized units
+        scale = np.tile([cfg.noise_px / cam.px, cfg.noise_px / cam.py], 4)
+        X_train += rng.normal(0.0, 1.0, X_train.shape) * scale
+    meta = {"config": asdict(cfg), "s_star": s_star.tolist(), "Z_star": Z_star.tolist(),
+            "inputs": "feature errors e = s − s* (x1, y1, …, x4, y4), normalized coordinates",
+            "targets": "HDVS direction d (vx, vy, vz, ωx, ωy, ωz) per unit gain: v_c = −λ d (m/s, rad/s)"}
+    return {"X_train": X_train, "y_train": Y[:n_train], "X_test": X_test, "y_test": Y[n_train:], "meta": meta}
+
+
+def save_dataset(data: dict[str, Any], path: str | Path) -> Path:
+    """Write a dataset as ``.npz`` (arrays + ``meta`` JSON string)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp.npz")
+    np.savez(tmp, **{k: v for k, v in data.items() if k != "meta"}, meta=np.array(json.dumps(data["meta"])))
+    tmp.replace(p)
+    return p
+
+
+def load_dataset(path: str | Path) -> dict[str, Any]:
+    with np.load(Path(path), allow_pickle=False) as f:
+        out: dict[str, Any] = {k: f[k] for k in ("X_train", "y_train", "X_test", "y_test")}
+        out["meta"] = json.loads(str(f["meta"]))
+    return out

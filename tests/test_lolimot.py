@@ -1,0 +1,146 @@
+import numpy as np
+import pytest
+
+from visuomotor.learn import LolimotRegressor
+from visuomotor.learn.hdvs_data import HDVSDataConfig, generate, load_dataset, save_dataset
+
+
+def piecewise(X):
+    return np.where(X[:, 0] > 0.0, 2.0 * X[:, 0] + X[:, 1], -X[:, 0] + 0.5 * X[:, 1] + 0.3)
+
+
+def test_recovers_a_piecewise_linear_function():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (3000, 2))
+    y = piecewise(X)
+    Xt = rng.uniform(-1, 1, (1000, 2))
+    one = LolimotRegressor(max_models=1).fit(X, y)
+    many = LolimotRegressor(max_models=12).fit(X, y)
+    rmse1, rmse12 = one.rmse(Xt, piecewise(Xt))[0], many.rmse(Xt, piecewise(Xt))[0]
+    assert rmse12 < 0.1 * rmse1 and rmse12 < 0.05
+    assert many.score(Xt, piecewise(Xt)) > 0.995
+    # the first split is on the kink's axis (x0), at its middle
+    lo, hi = many.trees_[0].snapshots[1][0], many.trees_[0].snapshots[1][1]
+    assert np.allclose(sorted(np.unique(np.r_[lo[:, 0], hi[:, 0]])), [0.0, 0.5, 1.0])
+
+
+def test_a_linear_function_needs_one_model():
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(500, 3))
+    y = X @ np.array([1.0, -2.0, 0.5]) + 3.0
+    m = LolimotRegressor(max_models=5, rmse_target=1e-6).fit(X, y)
+    assert m.n_models_ == [1] and m.rmse(X, y)[0] < 1e-6
+
+
+def test_training_loss_decreases_monotonically():
+    rng = np.random.default_rng(2)
+    X = rng.uniform(-1, 1, (2000, 3))
+    y = np.sin(3 * X[:, 0]) * X[:, 1] + X[:, 2] ** 2
+    m = LolimotRegressor(max_models=15).fit(X, y)
+    rmse = [h["train_rmse"] for h in m.history_[0]]
+    assert len(rmse) == 15 and all(b <= a + 1e-12 for a, b in zip(rmse, rmse[1:]))
+
+
+def test_multi_output_shapes_and_shared_partition():
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (1500, 4))
+    Y = np.stack([piecewise(X), X[:, 2] ** 2, X[:, 3]], axis=1)
+    per_output = LolimotRegressor(max_models=[6, 5, 1]).fit(X, Y)
+    assert per_output.n_models_ == [6, 5, 1]
+    P = per_output.predict(X[:7])
+    assert P.shape == (7, 3) and P.dtype == np.float64
+    shared = LolimotRegressor(max_models=6, shared_partition=True).fit(X, Y)
+    assert shared.n_models_ == [6] and shared.predict(X[:7]).shape == (7, 3)
+    assert LolimotRegressor(max_models=3).fit(X, Y[:, 0]).predict(X[:4]).shape == (4,)
+    for x in X[:5]:
+        assert np.allclose(per_output.predict_one(x), per_output.predict(x[None])[0], atol=1e-12)
+
+
+def test_validation_selection_and_determinism():
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-1, 1, (1200, 2))
+    y = piecewise(X) + rng.normal(0, 0.3, 1200)  # noisy: large trees overfit
+    kw = dict(max_models=25, validation_fraction=0.3, select="validation", random_state=7)
+    a, b = LolimotRegressor(**kw).fit(X, y), LolimotRegressor(**kw).fit(X, y)
+    hist = a.history_[0]
+    best = int(np.argmin([h["validation_rmse"] for h in hist]))
+    assert a.n_models_[0] == hist[best]["n_models"]
+    assert np.array_equal(a.predict(X), b.predict(X))
+
+
+def test_bad_input_and_clipping():
+    rng = np.random.default_rng(5)
+    X = rng.uniform(0, 1, (300, 2))
+    y = piecewise(X)
+    m = LolimotRegressor(max_models=4).fit(X, y)
+    with pytest.raises(ValueError, match="finite"):
+        m.predict([[np.nan, 0.5]])
+    with pytest.raises(ValueError, match="2 features"):
+        m.predict(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="empty"):
+        m.predict(np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="2-D"):
+        m.predict(np.zeros(2))
+    with pytest.raises(ValueError, match="finite"):
+        LolimotRegressor().fit(np.full((5, 2), np.nan), np.zeros(5))
+    with pytest.raises(ValueError, match="constant"):
+        LolimotRegressor().fit(np.ones((5, 2)), np.zeros(5))
+    with pytest.raises(ValueError, match="max_models"):
+        LolimotRegressor(max_models=0).fit(X, y)
+    with pytest.raises(ValueError, match="k_sigma"):
+        LolimotRegressor(k_sigma=0).fit(X, y)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        LolimotRegressor().predict(X)
+    # far outside the training box the validity functions are evaluated at the clipped premise (no NaN)
+    far = m.predict(np.array([[1e6, -1e6]]))
+    assert np.all(np.isfinite(far))
+
+
+def test_save_load_round_trip(tmp_path):
+    rng = np.random.default_rng(6)
+    X = rng.uniform(-1, 1, (800, 3))
+    Y = np.stack([piecewise(X), X[:, 2] ** 2], axis=1)
+    m = LolimotRegressor(max_models=[5, 3], k_sigma=0.4).fit(X, Y)
+    path = m.save(tmp_path / "m.npz", metadata={"purpose": "test"})
+    m2 = LolimotRegressor.load(path)
+    assert np.array_equal(m.predict(X), m2.predict(X))
+    assert m2.n_models_ == [5, 3] and m2.metadata_ == {"purpose": "test"} and m2.k_sigma == 0.4
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, meta=np.array('{"format": "other"}'))
+    with pytest.raises(ValueError, match="not a visuomotor LoLiMoT file"):
+        LolimotRegressor.load(bad)
+
+
+def test_hdvs_dataset_generation(tmp_path):
+    cfg = HDVSDataConfig(n_samples=200, seed=3)
+    d = generate(cfg)
+    assert d["X_train"].shape == (140, 8) and d["y_test"].shape == (60, 6)
+    again = generate(cfg)
+    assert np.array_equal(d["X_train"], again["X_train"])  # seedable, deterministic
+    p = save_dataset(d, tmp_path / "d.npz")
+    back = load_dataset(p)
+    assert np.array_equal(back["y_train"], d["y_train"]) and back["meta"]["config"]["n_samples"] == 200
+    # the targets are the analytic HDVS direction of the clean inputs: zero error gives zero velocity
+    assert np.all(np.abs(d["X_test"]).max(axis=1) > 0)
+    with pytest.raises(ValueError, match="roll_max"):
+        HDVSDataConfig(roll_max=4.0)
+
+
+def test_lolimot_cli_round_trip(tmp_path):
+    import json
+
+    from visuomotor.cli import main
+
+    data, model, rep = tmp_path / "d.npz", tmp_path / "m.npz", tmp_path / "rep"
+    assert main(["lolimot", "generate", "--out", str(data), "--samples", "600", "--no-progress"]) == 0
+    assert main(["lolimot", "fit", "--data", str(data), "--out", str(model), "--max-models", "3", "--jobs", "1",
+                 "--no-progress"]) == 0
+    assert main(["lolimot", "evaluate", "--data", str(data), "--model", str(model), "--out", str(rep),
+                 "--no-anchors"]) == 0
+    res = json.loads((rep / "lolimot.json").read_text())
+    assert res["n_models"] == [3] * 6 and len(res["test_rmse"]) == 6 and res["fit_s"] > 0
+    assert "test_rmse" in res["history"][0][0]  # Fig. 2.4/2.5 curves recorded
+    assert (rep / "lolimot.html").is_file() and (rep / "lolimot_rmse_translational.png").is_file()
+    loaded = LolimotRegressor.load(model)
+    assert loaded.metadata_["s_star"] and len(loaded.metadata_["s_star"]) == 4
+    assert main(["lolimot", "generate", "--out", str(data), "--samples", "5", "--no-progress"]) == 2
