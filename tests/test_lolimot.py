@@ -144,3 +144,28 @@ def test_lolimot_cli_round_trip(tmp_path):
     loaded = LolimotRegressor.load(model)
     assert loaded.metadata_["s_star"] and len(loaded.metadata_["s_star"]) == 4
     assert main(["lolimot", "generate", "--out", str(data), "--samples", "5", "--no-progress"]) == 2
+
+
+def test_hdvs_nn_law_runs_refuses_other_goals_and_zeroing_removes_the_bias(tmp_path):
+    from visuomotor.learn.hdvs_nn import HDVSNN, GoalMismatch
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import ScenarioError, scenario_from_dict
+
+    cfg = HDVSDataConfig(n_samples=4000, seed=1, depth_range=(0.3, 0.6), roll_max=0.8, tilt_max=0.3)
+    d = generate(cfg)
+    model = LolimotRegressor(max_models=6).fit(d["X_train"], d["y_train"])
+    path = model.save(tmp_path / "m.npz", metadata={"s_star": d["meta"]["s_star"]})
+    base = {"camera": cfg.camera, "target": {"tag_size": 0.12}, "method": "hdvs_nn",
+            "initial": {"cMo": [0.03, -0.02, 0.45, 0.05, -0.05, 0.3]}, "desired": {"cdMo": [0, 0, 0.4, 0, 0, 0]},
+            "max_iterations": 1500}
+    zeroed = simulate(scenario_from_dict({**base, "hdvs_nn": {"model": str(path), "zero_at_goal": True}})).summary
+    raw = simulate(scenario_from_dict({**base, "hdvs_nn": {"model": str(path)}})).summary
+    assert zeroed["converged"]
+    assert raw["final_error"] > zeroed["final_error"]  # the raw network settles off the goal
+    with pytest.raises(GoalMismatch, match="other desired features"):
+        simulate(scenario_from_dict({**base, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
+                                     "hdvs_nn": {"model": str(path)}}))
+    with pytest.raises(ScenarioError, match="hdvs_nn needs"):
+        scenario_from_dict(base)
+    with pytest.raises(ValueError, match="8 inputs"):
+        HDVSNN(LolimotRegressor(max_models=2).fit(d["X_train"][:, :3], d["y_train"]))

@@ -238,7 +238,20 @@ RANDOM_AXES: list[tuple[str, dict[str, Any]]] = [
 ]
 
 
-def random_cases(quick: bool) -> list[Case]:
+def hdvs_nn_data_config(quick: bool) -> "Any":
+    """Training data of the learned HDVS for the randomized suite's goal and start distribution (calibrated)."""
+    from visuomotor.learn.hdvs_data import HDVSDataConfig
+
+    return HDVSDataConfig(
+        n_samples=12_000 if quick else 76_000, camera=dict(CAMERA_600), tag_size=0.12,
+        desired_cdMo=[0.0, 0.0, 0.6, 0.0, 0.0, 0.0], depth_range=(0.35, 1.0),
+        roll_max=float(np.deg2rad(100.0)), tilt_max=float(np.deg2rad(60.0)), seed=7,
+    )
+
+
+def random_cases(quick: bool, hdvs_nn_model: str | None = None) -> list[Case]:
+    """The randomized suite; with ``hdvs_nn_model`` (a LoLiMoT file for this goal) the learned HDVS law is added,
+    raw (thesis) and with its output at the goal subtracted."""
     n = 24 if quick else 150
     rng = np.random.default_rng(150)
     starts: list[list[float]] = []
@@ -261,6 +274,10 @@ def random_cases(quick: bool) -> list[Case]:
             for label in RANDOM_METHODS:
                 cases.append(Case(f"random/{axis}/{i}/{label}", "random", axis, label, i, _with_method(base, label),
                                   tags={"start": i}))
+            if hdvs_nn_model is not None:
+                for label, zero in (("hdvs_nn", False), ("hdvs_nn_zeroed", True)):
+                    sc = {**base, "method": "hdvs_nn", "hdvs_nn": {"model": hdvs_nn_model, "zero_at_goal": zero}}
+                    cases.append(Case(f"random/{axis}/{i}/{label}", "random", axis, label, i, sc, tags={"start": i}))
     return cases
 
 

@@ -35,9 +35,11 @@ IMAGE_SIZE = (640, 480)
 DISPLAY = {
     "ibvs_current": "IBVS (current L)", "ibvs_desired": "IBVS (desired L)", "ibvs_mean": "IBVS (mean L)",
     "pbvs": "PBVS", "hvs": "HVS", "hdvs": "HDVS", "partitioned": "Partitioned", "hdvs_as_coded": "HDVS (as coded)",
+    "hdvs_nn": "HDVS-NN (LoLiMoT)", "hdvs_nn_zeroed": "HDVS-NN, zeroed at goal",
 }
 THESIS_NAME = {"ibvs_current": "IBVS", "pbvs": "PBVS", "hvs": "HVS", "hdvs": "HDVS"}
 _COLOR_ORDER = ["ibvs_current", "ibvs_desired", "ibvs_mean", "pbvs", "hvs", "hdvs", "partitioned", "hdvs_as_coded",
+                "hdvs_nn", "hdvs_nn_zeroed",
                 "constant_0.5", "adaptive_4_0.4_30", "adaptive_continuous_start"]
 
 # ---- thesis reference values (chapter 2) --------------------------------------------------------------------------
@@ -1146,6 +1148,51 @@ def _section_joint_limits(ctx: _Ctx) -> list[Block]:
 
 
 # ==== entry point ==================================================================================================
+def _section_lolimot(ctx: _Ctx) -> list[Block]:
+    """Learned HDVS (issue 3): LoLiMoT fit report written by ``visuomotor.bench.lolimot.evaluate``."""
+    path = ctx.out / "lolimot" / "lolimot.json"
+    if not path.is_file():
+        return []
+    import json as _json
+
+    r = _json.loads(path.read_text())
+    outputs = ["vx", "vy", "vz", "ωx", "ωy", "ωz"]
+    n_models = r.get("n_models") or []
+    rows = []
+    for j, name in enumerate(outputs[: len(r.get("test_rmse") or [])]):
+        rm = _num(r["test_rmse"][j])
+        nm = n_models[j] if j < len(n_models) else None
+        rows.append([name, fmt(nm, ".0f"), fmt(_num(r["train_rmse"][j]), ".4f"), fmt(rm, ".4f"),
+                     _met(None if rm is None or nm is None else (rm <= 0.01 and nm <= 10))])
+    blocks: list[Block] = [
+        Heading("Learned HDVS: LoLiMoT approximation (thesis §2.3.3)", 2, "lolimot"),
+        Para(f"{r.get('n_train')} training / {r.get('n_test')} test samples of the analytic HDVS direction for the "
+             "randomized suite's goal (calibrated camera, 1 px input noise on the training split). Full report: "
+             "`lolimot/lolimot.html`."),
+        Table(["output", "local models", "train RMSE", "test RMSE", "target ≤ 0.01 with ≤ 10 models"], rows,
+              "LoLiMoT per output (RMSE of the camera velocity per unit gain, m/s or rad/s)."),
+        Para(f"Fit of all six outputs {fmt(_num(r.get('fit_s')), '.1f')} s (target ≤ 60 s); prediction "
+             f"{fmt(_num(r.get('predict_us_per_sample')), '.2f')} µs per sample in a batch (target ≤ 20 µs), "
+             f"{fmt(_num(r.get('latency_us_per_call')), '.1f')} µs per single call."),
+    ]
+    anchors = r.get("anchors") or {}
+    if anchors:
+        arows = [["LoLiMoT", fmt(float(np.mean(r["test_rmse"])), ".4f"), fmt(_num(r.get("fit_s")), ".1f"),
+                  fmt(_num(r.get("predict_us_per_sample")), ".2f"), fmt(_num(r.get("latency_us_per_call")), ".1f")]]
+        for name, a in anchors.items():
+            arows.append([name, fmt(float(np.mean(a["test_rmse"])), ".4f"), fmt(_num(a.get("fit_s")), ".1f"),
+                          fmt(_num(a.get("predict_us_per_sample")), ".2f"), fmt(_num(a.get("latency_us_per_call")), ".1f")])
+        blocks.append(Table(["model", "mean test RMSE", "fit s", "µs/sample (batch)", "µs/call"], arows,
+                            "Anchors on the same data and split."))
+    for fname in ("lolimot_rmse_translational.png", "lolimot_rmse_rotational.png"):
+        if (ctx.out / "lolimot" / fname).is_file():
+            blocks.append(Image(f"lolimot/{fname}", "Train/test RMSE against the number of local models "
+                                                    "(thesis Figs. 2.4–2.5 style)."))
+    blocks.append(Para("The closed-loop learned laws (`hdvs_nn`: the thesis' raw network; `hdvs_nn_zeroed`: its output "
+                       "at e = 0 subtracted) are in the randomized suite above, beside the analytic laws."))
+    return blocks
+
+
 def build_report(out: Path, results: dict[str, Any], cases: list[Case]) -> tuple[list[Block], list[str]]:
     """The report blocks and the relative paths of the figures written under ``out/figures``."""
     records = [r for r in (results.get("records") or []) if isinstance(r, dict) and r.get("id")]
@@ -1157,7 +1204,8 @@ def build_report(out: Path, results: dict[str, Any], cases: list[Case]) -> tuple
         summary = summarize_records(records)
     blocks: list[Block] = []
     for section in (_section_header, _section_classic, _section_case1, _section_case2, _section_case3,
-                    lambda c: _section_random(c, summary or []), _section_perf, _section_joint_limits):
+                    lambda c: _section_random(c, summary or []), _section_lolimot, _section_perf,
+                    _section_joint_limits):
         blocks += section(ctx)
     return blocks, ctx.figures
 

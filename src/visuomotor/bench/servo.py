@@ -104,6 +104,38 @@ def summarize_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]
     return rows
 
 
+def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -> Path:
+    """Generate data and fit the learned HDVS for the randomized suite (cached in ``DIR/lolimot``); optionally write
+    the LoLiMoT report (Fig. 2.4/2.5 curves, anchors) to ``DIR/lolimot/lolimot.html``."""
+    from dataclasses import asdict
+
+    from visuomotor.bench.cases import hdvs_nn_data_config
+    from visuomotor.learn import LolimotRegressor
+    from visuomotor.learn.hdvs_data import generate, load_dataset, save_dataset
+
+    cfg = hdvs_nn_data_config(quick)
+    folder = out / "lolimot"
+    folder.mkdir(parents=True, exist_ok=True)
+    key = hashlib.sha256(json.dumps(asdict(cfg), sort_keys=True).encode()).hexdigest()[:12]
+    data_path, model_path = folder / f"hdvs_data_{key}.npz", folder / f"hdvs_lolimot_{key}.npz"
+    if progress:
+        print("learned HDVS: generating data and fitting LoLiMoT (cached in", folder, ")…", flush=True)
+    data = load_dataset(data_path) if data_path.is_file() else None
+    if data is None:
+        data = generate(cfg)
+        save_dataset(data, data_path)
+    if not model_path.is_file():
+        model = LolimotRegressor(max_models=10, n_jobs=2)
+        model.fit(data["X_train"], data["y_train"], eval_set=(data["X_test"], data["y_test"]))
+        model.save(model_path, metadata={"s_star": data["meta"]["s_star"], "Z_star": data["meta"]["Z_star"],
+                                         "data_config": data["meta"]["config"]})
+    if with_anchors:
+        from visuomotor.bench.lolimot import evaluate
+
+        evaluate(LolimotRegressor.load(model_path), data, folder, anchors=True)
+    return model_path
+
+
 def run_servo_bench(
     out: Path, quick: bool = False, workers: int | None = None, resume: bool = True,
     suites: list[str] | None = None, progress: bool = True,
@@ -112,11 +144,19 @@ def run_servo_bench(
     from tqdm import tqdm
 
     out.mkdir(parents=True, exist_ok=True)
-    chosen = suites or [*SUITES, "perf"]
-    unknown = [s for s in chosen if s not in SUITES and s != "perf"]
+    chosen = suites or [*SUITES, "lolimot", "perf"]
+    unknown = [s for s in chosen if s not in SUITES and s not in ("perf", "lolimot")]
     if unknown:
-        raise ValueError(f"unknown suite(s) {unknown}; accepted: {[*SUITES, 'perf']}")
-    cases = [c for name in chosen if name in SUITES for c in SUITES[name](quick)]
+        raise ValueError(f"unknown suite(s) {unknown}; accepted: {[*SUITES, 'perf', 'lolimot']}")
+    hdvs_nn_model = None
+    if "random" in chosen or "lolimot" in chosen:
+        hdvs_nn_model = str(_train_hdvs_nn(out, quick, progress, with_anchors="lolimot" in chosen))
+    cases = []
+    for name in chosen:
+        if name == "random":
+            cases += SUITES[name](quick, hdvs_nn_model)
+        elif name in SUITES:
+            cases += SUITES[name](quick)
     partial = out / "partial.jsonl"
     from visuomotor import __version__
 

@@ -13,7 +13,11 @@ from visuomotor.servo.partitioned import PartitionedIBVS
 from visuomotor.servo.pbvs import PBVS
 
 #: method names accepted by scenario files and the CLI
-METHODS: tuple[str, ...] = ("ibvs", "pbvs", "hvs", "hdvs", "partitioned", "hdvs_as_coded", "hdvs_as_coded_dhvs")
+METHODS: tuple[str, ...] = (
+    "ibvs", "pbvs", "hvs", "hdvs", "partitioned", "hdvs_as_coded", "hdvs_as_coded_dhvs", "hdvs_nn",
+)
+#: laws provided by higher layers, imported by name only when requested (the servo layer never depends on them)
+_PLUGINS = {"hdvs_nn": ("visuomotor.learn.hdvs_nn", "HDVSNN")}
 
 
 def make_law(method: str, interaction: str = "current", **options: Any) -> ControlLaw:
@@ -30,6 +34,11 @@ def make_law(method: str, interaction: str = "current", **options: Any) -> Contr
         return HDVS(interaction=interaction, variant=method[5:], **options)  # type: ignore[arg-type]
     if method == "partitioned":
         return PartitionedIBVS(interaction=interaction, **options)  # type: ignore[arg-type]
+    if method in _PLUGINS:
+        import importlib
+
+        module, cls = _PLUGINS[method]
+        return getattr(importlib.import_module(module), cls)(**options)  # type: ignore[no-any-return]
     raise ValueError(f"method must be one of {METHODS}, got {method!r}")
 
 

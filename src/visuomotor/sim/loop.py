@@ -118,7 +118,15 @@ class Simulation:
             self.believed = self.camera
         self.points = sc.target.model_points()
         self.points_believed = self.points * sc.depth_scale
-        law = make_law(sc.method, interaction=sc.interaction, **({"solve": sc.hdvs_solve} if sc.method == "hdvs" else {}))
+        if sc.method == "hdvs":
+            law_options: dict[str, Any] = {"interaction": sc.interaction, "solve": sc.hdvs_solve}
+        elif sc.method == "hdvs_nn":
+            assert sc.hdvs_nn is not None
+            law_options = {"model": sc.hdvs_nn.model, "goal_tolerance": sc.hdvs_nn.goal_tolerance,
+                           "zero_at_goal": sc.hdvs_nn.zero_at_goal}
+        else:
+            law_options = {"interaction": sc.interaction}
+        law = make_law(sc.method, **law_options)
         if isinstance(sc.gain, float):
             gain: ConstantGain | AdaptiveGain = ConstantGain(sc.gain)
         else:
@@ -179,6 +187,8 @@ class Simulation:
             raise ValueError(f"initial.cMo is farther than max_distance = {sc.max_distance} m")
         self.target = self._make_target(wMc0 @ self.cMo0)
         self._goal()
+        if hasattr(law, "check_goal"):  # learned laws: is this the goal they were trained for? (true features)
+            law.check_goal(self.camera.pixel_to_normalized(self.desired_pixels))
 
     def _make_target(self, wMo0: FloatArray) -> TargetMotion:
         m = self.sc.target.motion

@@ -246,6 +246,14 @@ class NoiseConfig(_Strict):
     pixel_std: float = Field(0.0, ge=0.0, le=50.0)
 
 
+class HDVSNNConfig(_Strict):
+    """The learned HDVS law: a LoLiMoT model file (``visuomotor lolimot fit``) and the goal tolerance."""
+
+    model: str
+    goal_tolerance: float = Field(2e-3, gt=0.0, le=1.0)
+    zero_at_goal: bool = False  # subtract the network's output at e = 0 (beyond the thesis)
+
+
 class Scenario(_Strict):
     """One closed-loop visual-servoing run (see the module docstring and README for every key)."""
 
@@ -261,6 +269,7 @@ class Scenario(_Strict):
     method: str = "hdvs"
     interaction: Literal["current", "desired", "mean"] = "current"
     hdvs_solve: Literal["joint", "alternate"] = "joint"
+    hdvs_nn: HDVSNNConfig | None = None
     gain: Union[float, AdaptiveGainConfig] = Field(default_factory=AdaptiveGainConfig)
     gain_norm: Literal["inf_of_Lpinv_e", "l2_e", "inf_e"] = "inf_of_Lpinv_e"
     continuous_start: float | None = Field(None, gt=0.0, le=1e3)
@@ -294,6 +303,8 @@ class Scenario(_Strict):
     def _calibration(self) -> "Scenario":
         if self.believed_camera is not None and self.miscalibration is not None:
             raise ValueError("give either believed_camera or miscalibration, not both")
+        if self.method == "hdvs_nn" and self.hdvs_nn is None:
+            raise ValueError("method hdvs_nn needs hdvs_nn: {model: PATH} (a model from `visuomotor lolimot fit`)")
         if self.desired.features is not None:
             n_pts = self.target.model_points().shape[0]
             if len(self.desired.features) != n_pts:
