@@ -32,10 +32,28 @@ def _timeit(fn: Any, repeat: int, rounds: int = 5) -> dict[str, float]:
             "p95_us": float(np.percentile(us, 95))}
 
 
-def control_step_timings(repeat: int = 2000) -> dict[str, Any]:
+def control_step_timings(repeat: int = 2000, hdvs_nn_model: str | None = None) -> dict[str, Any]:
     """Per law: time of ``Servo.compute`` + ``EyeInHandController.command`` (FK, Jacobian, DLS, null space,
-    limits) on the Panda at a typical measurement; plus the pose-estimation (tracking) time."""
+    limits) on the Panda at a typical measurement; plus the pose-estimation (tracking) time. With a LoLiMoT
+    model the learned HDVS law is timed too (at a measurement of the goal it was trained for)."""
     out: dict[str, Any] = {}
+    if hdvs_nn_model is not None:
+        from visuomotor.learn.hdvs_nn import HDVSNN
+        from visuomotor.servo import AdaptiveGain, Servo
+
+        law = HDVSNN(hdvs_nn_model, zero_at_goal=True)
+        s_star = law.s_star_train
+        ref = Simulation(scenario_from_dict({
+            "camera": GAZEBO_CAMERA, "target": {"tag_size": 0.12}, "robot": {"name": "panda"},
+            "initial": {"cMo": [0.05, -0.03, 0.7, 0.2, -0.15, 0.6]}, "desired": {"cdMo": [0, 0, 0.5, 0, 0, 0]},
+        }))
+        m_nn = Measurement(s_star + 0.02, s_star, np.full(4, 0.6), np.full(4, 0.6))
+        servo_nn, ctrl_nn = Servo(law, AdaptiveGain()), ref.controller
+        assert ctrl_nn is not None
+        out["hdvs_nn_zeroed"] = {
+            "law": _timeit(lambda: servo_nn.compute(m_nn), repeat),
+            "law_plus_robot": _timeit(lambda: ctrl_nn.command(ref.q0, servo_nn.compute(m_nn).twist, 0.025), repeat),
+        }
     for label in THESIS_METHODS + ["ibvs_mean", "partitioned", "hdvs_as_coded"]:
         method, interaction = LABELS[label]
         sc = scenario_from_dict({

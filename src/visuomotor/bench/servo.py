@@ -211,7 +211,7 @@ def run_servo_bench(
 
         if progress:
             print("timing control steps and simulator throughput (single process)…", flush=True)
-        perf = {"control_step": control_step_timings(500 if quick else 2000),
+        perf = {"control_step": control_step_timings(500 if quick else 2000, hdvs_nn_model),
                 "simulator": simulator_throughput(1000 if quick else 3000, 3 if quick else 7)}
     results = {
         "config": config,
