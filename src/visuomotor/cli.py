@@ -94,8 +94,11 @@ def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
     from visuomotor.learn.hdvs_data import HDVSDataConfig, generate, save_dataset
 
     try:
+        import math
+
         cfg = HDVSDataConfig(n_samples=args.samples, noise_px=args.noise_px, seed=args.seed,
-                             desired_cdMo=args.desired, tag_size=args.tag_size)
+                             desired_cdMo=args.desired, tag_size=args.tag_size, depth_range=tuple(args.depth),
+                             roll_max=math.radians(args.roll_max_deg), tilt_max=math.radians(args.tilt_max_deg))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -183,6 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     pg.add_argument("--tag-size", type=float, default=0.12, help="tag edge (m)")
     pg.add_argument("--desired", type=float, nargs=6, default=[0.0, 0.0, 0.4, 0.0, 0.0, 0.0],
                     metavar=("TX", "TY", "TZ", "TUX", "TUY", "TUZ"), help="desired pose cdMo (m, rad)")
+    pg.add_argument("--depth", type=float, nargs=2, default=[0.25, 0.8], metavar=("MIN", "MAX"),
+                    help="range of the tag depth (m)")
+    pg.add_argument("--roll-max-deg", type=float, default=135.0, help="roll about the optical axis within ± this")
+    pg.add_argument("--tilt-max-deg", type=float, default=30.0, help="tilts about x and y within ± this")
     pg.add_argument("--seed", type=int, default=0)
     pg.add_argument("--no-progress", action="store_true")
     pg.set_defaults(func=_cmd_lolimot_generate)
