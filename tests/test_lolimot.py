@@ -169,3 +169,14 @@ def test_hdvs_nn_law_runs_refuses_other_goals_and_zeroing_removes_the_bias(tmp_p
         scenario_from_dict(base)
     with pytest.raises(ValueError, match="8 inputs"):
         HDVSNN(LolimotRegressor(max_models=2).fit(d["X_train"][:, :3], d["y_train"]))
+
+
+def test_split_ratio_option():
+    rng = np.random.default_rng(8)
+    X = rng.uniform(-1, 1, (1500, 2))
+    y = np.where(X[:, 0] > 0.5, 3.0 * X[:, 0], 0.0) + X[:, 1]  # kink at x0 = 0.5 → scaled 0.75
+    halves = LolimotRegressor(max_models=2).fit(X, y)
+    thirds = LolimotRegressor(max_models=2, split_ratios=(0.25, 0.5, 0.75)).fit(X, y)
+    assert thirds.rmse(X, y)[0] < halves.rmse(X, y)[0]  # the extra cut positions find the kink
+    with pytest.raises(ValueError, match="split_ratios"):
+        LolimotRegressor(split_ratios=(1.0,)).fit(X, y)

@@ -107,6 +107,8 @@ class LolimotRegressor:
         premise_idx / consequent_idx: input columns for the partition / for the local linear models.
         random_state: seed of the validation split (training itself is deterministic).
         n_jobs: processes growing the per-output trees in parallel (1: in this process).
+        split_ratios: where a rectangle may be cut along a dimension, as fractions of its width (Nelles: halves;
+            e.g. ``(0.25, 0.5, 0.75)`` tries three cuts, the "split-ratio optimisation" variant).
     """
 
     def __init__(
@@ -123,6 +125,7 @@ class LolimotRegressor:
         consequent_idx: Sequence[int] | None = None,
         random_state: int = 0,
         n_jobs: int = 1,
+        split_ratios: Sequence[float] = (0.5,),
     ) -> None:
         self.max_models = max_models
         self.k_sigma = k_sigma
@@ -136,6 +139,7 @@ class LolimotRegressor:
         self.consequent_idx = consequent_idx
         self.random_state = random_state
         self.n_jobs = n_jobs
+        self.split_ratios = split_ratios
 
     # ------------------------------------------------------------------------------------------ checks
     def _check_params(self, n_outputs: int) -> list[int]:
@@ -146,6 +150,8 @@ class LolimotRegressor:
             raise ValueError(f"k_sigma must be within [0.01, 10], got {self.k_sigma}")
         if self.rmse_target is not None and not self.rmse_target >= 0.0:
             raise ValueError(f"rmse_target must be ≥ 0 or None, got {self.rmse_target}")
+        if len(self.split_ratios) == 0 or not all(0.05 <= r <= 0.95 for r in self.split_ratios):
+            raise ValueError(f"split_ratios must be fractions within [0.05, 0.95], got {self.split_ratios}")
         if not 0.0 <= self.ridge <= 1.0:
             raise ValueError(f"ridge must be within [0, 1], got {self.ridge}")
         if not 0.0 <= self.validation_fraction < 0.9:
@@ -280,9 +286,10 @@ class LolimotRegressor:
             err2 = np.sum((Y - pred) ** 2, axis=1)
             order = np.argsort(-(phi * err2[:, None]).sum(axis=0))  # worst local model first
             best: tuple[float, int, int, Any] | None = None
+            cuts = [(j, r) for j in range(q) for r in self.split_ratios]
             for l in order:
-                for j in range(q):
-                    mid = 0.5 * (tree.lo[l, j] + tree.hi[l, j])
+                for j, ratio in cuts:
+                    mid = tree.lo[l, j] + ratio * (tree.hi[l, j] - tree.lo[l, j])
                     if tree.hi[l, j] - tree.lo[l, j] < 1e-6:
                         continue
                     lo_a, hi_a = tree.lo[l].copy(), tree.hi[l].copy()
@@ -362,7 +369,7 @@ class LolimotRegressor:
 
     def _pack(self) -> None:
         """Flatten all trees for the compiled single-sample kernel."""
-        cs, ss, Ws, tree_id, cols = [], [], [], [], []
+        cs, ss, Ws, tree_id = [], [], [], []
         for t, (tree, group) in enumerate(zip(self.trees_, self.groups_)):
             c = 0.5 * (tree.lo + tree.hi)
             s = np.maximum(self.k_sigma * (tree.hi - tree.lo), _SIGMA_FLOOR)
@@ -425,7 +432,8 @@ class LolimotRegressor:
                        "k_sigma": self.k_sigma, "rmse_target": self.rmse_target, "ridge": self.ridge,
                        "min_eff_samples": self.min_eff_samples, "validation_fraction": self.validation_fraction,
                        "select": self.select, "shared_partition": self.shared_partition,
-                       "random_state": self.random_state, "n_jobs": self.n_jobs},
+                       "random_state": self.random_state, "n_jobs": self.n_jobs,
+                       "split_ratios": list(self.split_ratios)},
             "n_features_in": self.n_features_in_, "n_outputs": self.n_outputs_, "single_output": self.single_output_,
             "groups": self.groups_, "history": self.history_, "metadata": metadata or {},
             "fit_time_s": getattr(self, "fit_time_s_", None),
