@@ -24,7 +24,7 @@ demo: venv
 	@echo "report: $(OUT)/report.html (and $(OUT)/report.md, $(OUT)/results.json)"
 
 test: venv
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 tests
+	MPLBACKEND=Agg MUJOCO_GL=egl $(BIN)/python -m pytest -n 2 tests
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

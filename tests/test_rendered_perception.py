@@ -1,0 +1,78 @@
+"""Rendered perception (issue 4, first part): generated MuJoCo scene, AprilTag detection, tag pose."""
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from visuomotor.camera import PinholeCamera  # noqa: E402
+from visuomotor.robots import panda, ur10e  # noqa: E402
+from visuomotor.spatial import inverse, pose_from_vector, thetau_from_rotation  # noqa: E402
+from visuomotor.vision.apriltag import detect_tags, marker_bits, tag_pose  # noqa: E402
+
+mujoco = pytest.importorskip("mujoco")
+from visuomotor.sim.mujoco_scene import TAG_ON_FLANGE, build_two_arm_scene, make_renderer, render  # noqa: E402
+
+CAM = PinholeCamera(600, 600, 330, 230, 640, 480)
+EMC = pose_from_vector([0.05, -0.05, 0.04, 0, 0, -np.pi / 4])
+TAG = 0.12
+
+
+def scene_for(cMo, robot=None, q_marker=None):
+    robot = robot or panda()
+    q1 = robot.q_home
+    wMo = robot.fk(q1) @ EMC @ cMo
+    q2 = robot.q_home if q_marker is None else q_marker
+    base = wMo @ inverse(robot.fk(q2) @ TAG_ON_FLANGE)
+    sc = build_two_arm_scene(robot, robot, CAM, EMC, base, tag_size=TAG, tag_id=7)
+    sc.set_joints(q1, q2)
+    return sc, wMo
+
+
+def test_generated_chain_matches_our_kinematics():
+    for robot in (panda(), ur10e()):
+        sc, wMo = scene_for(pose_from_vector([0, 0, 0.5, 0, 0, 0]), robot)
+        q = robot.q_home + 0.2
+        sc.set_joints(q, robot.q_home)
+        assert np.allclose(sc.body_pose("cam_flange"), robot.fk(q), atol=1e-9)
+
+
+def test_marker_bits_and_bad_id():
+    b = marker_bits(7)
+    assert b.shape == (8, 8) and not b[0].any() and not b[:, 0].any()  # black border
+    with pytest.raises(ValueError, match="tag_id"):
+        marker_bits(10_000)
+
+
+@pytest.mark.parametrize("pose", [
+    [0.02, -0.01, 0.5, 0.1, -0.15, 0.4],
+    [-0.05, 0.04, 0.35, -0.3, 0.2, -1.2],
+    [0.0, 0.0, 0.8, 0.4, 0.0, 2.5],
+])
+def test_rendered_tag_is_detected_at_its_projected_corners_and_pose(pose):
+    cMo = pose_from_vector(pose)
+    sc, _ = scene_for(cMo)
+    img = render(sc, make_renderer(sc))
+    dets = detect_tags(img)
+    assert [d.tag_id for d in dets] == [7]
+    h = TAG / 2
+    P = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]])
+    uv, _ = CAM.project(P @ cMo[:3, :3].T + cMo[:3, 3])
+    err = np.linalg.norm(dets[0].corners - uv, axis=1)
+    assert err.max() < 1.5  # pixels (same corner order as the model)
+    T, rms = tag_pose(dets[0].corners, CAM.K, TAG)
+    assert rms < 1.0
+    assert np.linalg.norm(T[:3, 3] - cMo[:3, 3]) < 0.01 * cMo[2, 3]  # < 1 % of the distance
+    assert np.degrees(np.linalg.norm(thetau_from_rotation(T[:3, :3] @ cMo[:3, :3].T))) < 3.0
+
+
+def test_detection_input_checks_and_empty_images():
+    assert detect_tags(np.zeros((48, 64, 3), np.uint8)) == []
+    with pytest.raises(ValueError, match="uint8"):
+        detect_tags(np.zeros((48, 64), np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        detect_tags(np.zeros((4, 48, 64, 3), np.uint8))
+    with pytest.raises(ValueError, match="tag_size"):
+        tag_pose(np.zeros((4, 2)), CAM.K, -1.0)
