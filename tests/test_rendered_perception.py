@@ -76,3 +76,36 @@ def test_detection_input_checks_and_empty_images():
         detect_tags(np.zeros((4, 48, 64, 3), np.uint8))
     with pytest.raises(ValueError, match="tag_size"):
         tag_pose(np.zeros((4, 2)), CAM.K, -1.0)
+
+
+def test_rendered_closed_loop_converges_and_reports_stages(tmp_path):
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import ScenarioError, scenario_from_dict
+
+    base = {"camera": {"px": 554.256, "py": 554.256, "u0": 320, "v0": 240}, "target": {"tag_size": 0.12},
+            "robot": "panda", "initial": {"cMo": [0.05, -0.03, 0.45, 0.1, -0.1, 0.4]},
+            "desired": {"cdMo": [0, 0, 0.4, 0, 0, 0]}, "method": "hdvs", "max_iterations": 600,
+            "render": {"enabled": True, "video": str(tmp_path / "run.gif"), "video_every": 50}}
+    s = simulate(scenario_from_dict(base)).summary
+    assert s["converged"] and s["detection_rate"] == 1.0 and s["final_position_error_m"] < 0.01
+    assert s["render_ms"] > 0 and s["detect_ms"] > 0 and (tmp_path / "run.gif").is_file()
+    with pytest.raises(ScenarioError, match="needs a robot"):
+        scenario_from_dict({**base, "robot": None})
+    with pytest.raises(ScenarioError, match="tag_size"):
+        scenario_from_dict({**base, "target": {"points": [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0], [-0.1, 0.1, 0]]}})
+
+
+def test_marker_lost_gives_zero_twist():
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import scenario_from_dict
+
+    # the marker arm moves the tag out of view quickly: lost frames command zero and end the run
+    r = simulate(scenario_from_dict({
+        "camera": {"px": 554.256, "py": 554.256, "u0": 320, "v0": 240}, "robot": "panda", "method": "hdvs",
+        "target": {"tag_size": 0.12, "motion": {"type": "second_arm", "amplitude": [1.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                                               "frequency": 0.5}},
+        "initial": {"cMo": [0, 0, 0.4, 0, 0, 0]}, "desired": {"cdMo": [0, 0, 0.4, 0, 0, 0]}, "max_iterations": 200,
+        "max_lost_steps": 3, "render": {"enabled": True},
+    }))
+    assert r.summary["status"] == "features_lost" and r.summary["detection_rate"] < 1.0
+    assert np.allclose(r.twist[-3:], 0.0)

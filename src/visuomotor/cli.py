@@ -41,12 +41,15 @@ def _cmd_servo(args: argparse.Namespace) -> int:
         return 2
     try:
         sc = load_scenario(args.scenario)
-        if args.method is not None:
+        if args.method is not None or args.render or args.video:
             data = sc.model_dump()
-            data["method"] = args.method
+            if args.method is not None:
+                data["method"] = args.method
+            if args.render or args.video:
+                data["render"] = {**data.get("render", {}), "enabled": True}
+                if args.video:
+                    data["render"]["video"] = str(Path(args.out) / "run.gif")
             sc = scenario_from_dict(data)
-        if args.render:
-            raise ScenarioError("--render needs the MuJoCo perception loop, which is not part of this release yet")
         result = simulate(sc)
     except (ScenarioError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -157,7 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--method", help="override the scenario's method (ibvs, pbvs, hvs, hdvs, partitioned, ...)")
     ps.add_argument("--out", default="out/servo", help="output folder (default: out/servo)")
     ps.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    ps.add_argument("--render", action="store_true", help="rendered (MuJoCo) perception loop (not available yet)")
+    ps.add_argument("--render", action="store_true",
+                    help="rendered perception: AprilTag corners detected in MuJoCo images (robot scenarios)")
+    ps.add_argument("--video", action="store_true", help="with --render: write DIR/run.gif with overlays")
     ps.add_argument("--example", action="store_true", help="print an example scenario file and exit")
     ps.set_defaults(func=_cmd_servo)
 

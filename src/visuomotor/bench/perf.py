@@ -119,3 +119,28 @@ def simulator_throughput(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
                 out[key] = {"steps": n, "steps_per_s": float(np.median(rates)), "steps_per_s_best": float(max(rates)),
                             "repeats": repeats, "status": res.summary["status"]}
     return out
+
+
+def rendered_loop_rate(steps: int = 200) -> dict[str, Any]:
+    """Full rendered loop (render + detect + PnP + control + robot) at 640×480 and 320×240, per-stage means."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:  # pragma: no cover
+        return {}
+    out: dict[str, Any] = {}
+    for w, h, f in ((640, 480, 554.256), (320, 240, 277.128)):
+        data = {
+            "camera": {"px": f, "py": f, "u0": w / 2, "v0": h / 2, "width": w, "height": h},
+            "target": {"tag_size": 0.12}, "robot": "panda", "method": "hdvs",
+            "initial": {"cMo": [0.05, -0.03, 0.45, 0.1, -0.1, 0.4]}, "desired": {"cdMo": [0, 0, 0.4, 0, 0, 0]},
+            "max_iterations": steps, "stop": {"error_sq_below": 1e-30}, "render": {"enabled": True},
+        }
+        sim = Simulation(scenario_from_dict(data))
+        t0 = time.perf_counter()
+        res = sim.run()
+        wall = time.perf_counter() - t0
+        n = res.summary["iterations"] + 1
+        s = res.summary
+        out[f"{w}x{h}"] = {"hz": n / wall, "render_ms": s["render_ms"], "detect_ms": s["detect_ms"],
+                           "control_us": s["step_time_us"], "detection_rate": s["detection_rate"], "steps": n}
+    return out

@@ -1148,6 +1148,27 @@ def _section_joint_limits(ctx: _Ctx) -> list[Block]:
 
 
 # ==== entry point ==================================================================================================
+def _section_rendered(ctx: _Ctx) -> list[Block]:
+    """Rendered perception loop rates (issue 4): render + detect + PnP + control per frame."""
+    rl = ((ctx.results.get("performance") or {}).get("rendered_loop")) or {}
+    if not rl:
+        return []
+    rows = []
+    for res, d in rl.items():
+        hz = _num(d.get("hz"))
+        rows.append([res, fmt(hz, ",.0f"), fmt(_num(d.get("render_ms")), ".2f"), fmt(_num(d.get("detect_ms")), ".2f"),
+                     fmt(_num(d.get("control_us")), ".0f"), _pct(_num(d.get("detection_rate"))),
+                     _met(None if hz is None else hz >= 100.0)])
+    return [
+        Heading("Rendered perception loop", 2, "rendered"),
+        Para("Eye-in-hand Panda in a generated MuJoCo scene (fast settings: no shadows, no multisampling); each frame "
+             "is rendered offscreen (MUJOCO_GL=egl), the AprilTag 36h11 corners are detected with OpenCV's "
+             "ArucoDetector (sub-pixel refinement), then pose estimation, HDVS and the joint mapping run."),
+        Table(["resolution", "loop Hz", "render ms", "detect ms", "control µs (PnP + law + robot)", "detected",
+               "target ≥ 100 Hz"], rows, "Full rendered loop on one core."),
+    ]
+
+
 def _section_lolimot(ctx: _Ctx) -> list[Block]:
     """Learned HDVS (issue 3): LoLiMoT fit report written by ``visuomotor.bench.lolimot.evaluate``."""
     path = ctx.out / "lolimot" / "lolimot.json"
@@ -1204,7 +1225,7 @@ def build_report(out: Path, results: dict[str, Any], cases: list[Case]) -> tuple
         summary = summarize_records(records)
     blocks: list[Block] = []
     for section in (_section_header, _section_classic, _section_case1, _section_case2, _section_case3,
-                    lambda c: _section_random(c, summary or []), _section_lolimot, _section_perf,
+                    lambda c: _section_random(c, summary or []), _section_lolimot, _section_perf, _section_rendered,
                     _section_joint_limits):
         blocks += section(ctx)
     return blocks, ctx.figures

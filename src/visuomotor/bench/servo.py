@@ -207,12 +207,13 @@ def run_servo_bench(
     records = [done[c.id] for c in cases if c.id in done]
     perf: dict[str, Any] = {}
     if "perf" in chosen:
-        from visuomotor.bench.perf import control_step_timings, simulator_throughput
+        from visuomotor.bench.perf import control_step_timings, rendered_loop_rate, simulator_throughput
 
         if progress:
             print("timing control steps and simulator throughput (single process)…", flush=True)
         perf = {"control_step": control_step_timings(500 if quick else 2000, hdvs_nn_model),
-                "simulator": simulator_throughput(1000 if quick else 3000, 3 if quick else 7)}
+                "simulator": simulator_throughput(1000 if quick else 3000, 3 if quick else 7),
+                "rendered_loop": rendered_loop_rate(100 if quick else 400)}
     results = {
         "config": config,
         "machine": {"python": platform.python_version(), "platform": platform.platform(),

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -189,6 +190,43 @@ class Simulation:
         self._goal()
         if hasattr(law, "check_goal"):  # learned laws: is this the goal they were trained for? (true features)
             law.check_goal(self.camera.pixel_to_normalized(self.desired_pixels))
+        self.scene = None
+        if sc.render.enabled:
+            self._build_scene()
+
+    def _build_scene(self) -> None:
+        """MuJoCo scene of the camera arm and a marker arm holding the tag where the target is."""
+        from visuomotor.robots import get_robot
+        from visuomotor.sim.mujoco_scene import build_two_arm_scene, make_renderer
+        from visuomotor.sim.target import TAG_ON_FLANGE
+
+        if isinstance(self.target, SecondArmTarget):
+            marker, base = self.target.robot, self.target.wMb
+            self._marker_q = self.target.q
+        else:
+            marker = get_robot("panda")
+            q_m = marker.q_home
+            base = self.target.wMo(0.0) @ inverse(marker.fk(q_m) @ TAG_ON_FLANGE)
+            self._marker_q = lambda t: q_m
+        self.scene = build_two_arm_scene(
+            self.robot, marker, self.camera, self.eMc, base, tag_size=float(self.sc.target.tag_size),  # type: ignore[arg-type]
+            tag_id=self.sc.render.tag_id, pretty=self.sc.render.pretty,
+        )
+        self.renderer = make_renderer(self.scene)
+
+    def _rendered_corners(self, q: FloatArray, t: float) -> tuple[FloatArray, Any, float, float]:
+        """Detected tag corners (NaN when the tag is not found), the frame, render and detection times (ms)."""
+        from visuomotor.sim.mujoco_scene import render
+        from visuomotor.vision.apriltag import detect_tags
+
+        t0 = time.perf_counter()
+        self.scene.set_joints(q, self._marker_q(t))  # type: ignore[union-attr]
+        img = render(self.scene, self.renderer)  # type: ignore[arg-type]
+        t1 = time.perf_counter()
+        found = [d for d in detect_tags(img) if d.tag_id == self.sc.render.tag_id]
+        t2 = time.perf_counter()
+        uv = found[0].corners if found else np.full((4, 2), np.nan)
+        return uv, img, (t1 - t0) * 1e3, (t2 - t1) * 1e3
 
     def _make_target(self, wMo0: FloatArray) -> TargetMotion:
         m = self.sc.target.motion
@@ -236,6 +274,9 @@ class Simulation:
         rec_px_true = np.full((T, n_pts, 2), np.nan)
         rec_vis = np.zeros(T, dtype=bool)
         rec_time = np.full(T, np.nan)
+        rec_render = np.full(T, np.nan)
+        rec_detect = np.full(T, np.nan)
+        video: list[Any] | None = [] if (self.scene is not None and sc.render.video) else None
         robot = self.robot
         if robot is not None:
             rec_q = np.zeros((T, robot.n))
@@ -276,6 +317,10 @@ class Simulation:
                 status = "diverged"
                 break
             rec_px_true[k] = uv
+            if self.scene is not None:
+                uv, frame, rec_render[k], rec_detect[k] = self._rendered_corners(q, t)
+                if video is not None and k % sc.render.video_every == 0:
+                    video.append(_overlay(frame, uv, desired_pixels, rec_px[:k]))
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
             rec_px[k] = uv
@@ -356,6 +401,14 @@ class Simulation:
         if robot is not None:
             rec_w[last] = manipulability_from_jacobian(ks.J_world)  # no command at the last record
             result.q, result.qd, result.manipulability, result.leakage = rec_q[sl], rec_qd[sl], rec_w[sl], rec_leak[sl]
+        render_stats: dict[str, float] = {}
+        if self.scene is not None:
+            render_stats = {
+                "render_ms": float(np.nanmean(rec_render[sl])), "detect_ms": float(np.nanmean(rec_detect[sl])),
+                "detection_rate": float(np.mean(np.isfinite(rec_px[sl]).all(axis=(1, 2)))),
+            }
+            if video:
+                _write_gif(sc.render.video, video)  # type: ignore[arg-type]
         from visuomotor.sim.metrics import summarize
 
         result.summary = summarize(
@@ -363,7 +416,35 @@ class Simulation:
             joint_limit_violations=jl_violations, clamped_steps=clamped_steps,
             velocity_scaled_steps=vel_scaled_steps, guard_flipped=guard_flipped,
         )
+        result.summary.update(render_stats)
         return result
+
+
+def _overlay(frame: Any, uv: FloatArray, desired: FloatArray, history: FloatArray) -> Any:
+    """The frame with the desired corners (red +), the detected ones (green o) and their image trajectories."""
+    import cv2
+
+    img = np.ascontiguousarray(frame[..., :3]).copy()
+    for i in range(desired.shape[0]):
+        pts = history[:, i][np.isfinite(history[:, i]).all(axis=1)].astype(np.int32)
+        if len(pts) > 1:
+            cv2.polylines(img, [pts.reshape(-1, 1, 2)], False, (40, 200, 40), 1)
+        u, v = desired[i]
+        cv2.drawMarker(img, (int(u), int(v)), (230, 30, 30), cv2.MARKER_CROSS, 12, 2)
+        if np.all(np.isfinite(uv[i])):
+            cv2.circle(img, (int(uv[i, 0]), int(uv[i, 1])), 5, (40, 220, 40), 2)
+    return img
+
+
+def _write_gif(path: str, frames: list[Any], fps: float = 10.0) -> None:
+    from PIL import Image
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    images = [Image.fromarray(f) for f in frames]
+    tmp = p.with_name(p.name + ".tmp.gif")
+    images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    tmp.replace(p)
 
 
 def simulate(scenario: Scenario) -> RunResult:

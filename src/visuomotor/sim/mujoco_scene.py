@@ -31,8 +31,7 @@ from visuomotor.spatial import homogeneous, inverse, rotation_from_thetau
 
 FloatArray = NDArray[np.float64]
 MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])  # our camera axes expressed in MuJoCo's camera axes
-#: default tag mounting ``fMo``: tag z opposite the flange z, so the printed (−z) face looks away from the arm
-TAG_ON_FLANGE = np.diag([1.0, -1.0, -1.0, 1.0])
+from visuomotor.sim.target import TAG_ON_FLANGE  # noqa: E402  (default tag mounting on the marker flange)
 
 
 def _quat(R: FloatArray) -> str:
@@ -62,7 +61,7 @@ def chain_mjcf(robot: SerialChain, prefix: str, base: FloatArray, flange_childre
     a, alpha, d, off, flange = mdh_parameters(robot)
     n = robot.n
     xml = [f'<body name="{prefix}base" pos="{_pos(base[:3, 3])}" quat="{_quat(base[:3, :3])}">',
-           f'<geom type="cylinder" size="0.06 0.03" rgba="0.3 0.3 0.3 1"/>']
+           '<geom type="cylinder" size="0.06 0.03" rgba="0.3 0.3 0.3 1"/>']
     for i in range(n):
         ca, sa = np.cos(alpha[i]), np.sin(alpha[i])
         T = np.array([[1.0, 0, 0, a[i]], [0, ca, -sa, -sa * d[i]], [0, sa, ca, ca * d[i]], [0, 0, 0, 1]])

@@ -246,6 +246,16 @@ class NoiseConfig(_Strict):
     pixel_std: float = Field(0.0, ge=0.0, le=50.0)
 
 
+class RenderConfig(_Strict):
+    """Rendered perception: corners come from AprilTag detection in MuJoCo images (robot scenarios only)."""
+
+    enabled: bool = False
+    tag_id: int = Field(0, ge=0, le=586)
+    pretty: bool = False  # MuJoCo's default quality (shadows, multisampling) instead of the fast settings
+    video: str | None = None  # write an animated GIF with overlays here
+    video_every: int = Field(4, ge=1, le=1000)
+
+
 class HDVSNNConfig(_Strict):
     """The learned HDVS law: a LoLiMoT model file (``visuomotor lolimot fit``) and the goal tolerance."""
 
@@ -270,6 +280,7 @@ class Scenario(_Strict):
     interaction: Literal["current", "desired", "mean"] = "current"
     hdvs_solve: Literal["joint", "alternate"] = "joint"
     hdvs_nn: HDVSNNConfig | None = None
+    render: RenderConfig = Field(default_factory=RenderConfig)
     gain: Union[float, AdaptiveGainConfig] = Field(default_factory=AdaptiveGainConfig)
     gain_norm: Literal["inf_of_Lpinv_e", "l2_e", "inf_e"] = "inf_of_Lpinv_e"
     continuous_start: float | None = Field(None, gt=0.0, le=1e3)
@@ -303,6 +314,15 @@ class Scenario(_Strict):
     def _calibration(self) -> "Scenario":
         if self.believed_camera is not None and self.miscalibration is not None:
             raise ValueError("give either believed_camera or miscalibration, not both")
+        if self.render.enabled:
+            if self.robot is None:
+                raise ValueError("render.enabled needs a robot (the camera is rendered from the eye-in-hand arm)")
+            if self.target.tag_size is None or self.target.points is not None:
+                raise ValueError("render.enabled needs target.tag_size (an AprilTag), not target.points")
+            if self.target.motion.type == "trajectory":
+                raise ValueError("render.enabled supports fixed targets and second_arm motion, not trajectory")
+            if self.camera.distortion.model != "none":
+                raise ValueError("render.enabled renders an ideal pinhole camera: camera.distortion must be 'none'")
         if self.method == "hdvs_nn" and self.hdvs_nn is None:
             raise ValueError("method hdvs_nn needs hdvs_nn: {model: PATH} (a model from `visuomotor lolimot fit`)")
         if self.desired.features is not None:

@@ -2,8 +2,6 @@ r"""Target motion: fixed, a periodic trajectory, or held by a second arm (thesis
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -44,28 +42,34 @@ class TrajectoryTarget(TargetMotion):
         return True
 
 
-@dataclass
+#: tag mounting on a marker arm's flange, ``fMo``: tag z opposite the flange z, so the printed (−z) face of the tag
+#: looks away from the arm that holds it
+TAG_ON_FLANGE = np.diag([1.0, -1.0, -1.0, 1.0])
+
+
 class SecondArmTarget(TargetMotion):
     """Tag on the flange of a second arm with ``q(t) = clip(q0 + a ⊙ sin(2π f t), limits)``.
 
-    The marker arm's base is placed so that the tag is at ``wMo0`` at ``t = 0`` (the tag frame coincides with
-    the marker arm's flange frame).
+    ``wMo(t) = wMb · fk(q(t)) · fMo`` with ``fMo`` = :data:`TAG_ON_FLANGE`; the marker arm's base ``wMb`` is placed
+    so that the tag is at ``wMo0`` at ``t = 0``.
     """
 
-    def __init__(self, wMo0: FloatArray, robot: object, q0: FloatArray, amplitude: FloatArray, frequency: float):
+    def __init__(self, wMo0: FloatArray, robot: object, q0: FloatArray, amplitude: FloatArray, frequency: float,
+                 fMo: FloatArray = TAG_ON_FLANGE):
         super().__init__(wMo0)
         self.robot = robot
         self.q0 = np.asarray(q0, dtype=float)
         self.amplitude = np.asarray(amplitude, dtype=float)
         self.frequency = float(frequency)
-        self.wMb = self.wMo0 @ inverse(robot.fk(self.q0))  # type: ignore[attr-defined]
+        self.fMo = np.asarray(fMo, dtype=float)
+        self.wMb = self.wMo0 @ inverse(robot.fk(self.q0) @ self.fMo)  # type: ignore[attr-defined]
 
     def q(self, t: float) -> FloatArray:
         q = self.q0 + self.amplitude * np.sin(2 * np.pi * self.frequency * t)
         return np.clip(q, self.robot.q_min, self.robot.q_max)  # type: ignore[attr-defined]
 
     def wMo(self, t: float) -> FloatArray:
-        return self.wMb @ self.robot.fk(self.q(t))  # type: ignore[attr-defined]
+        return self.wMb @ self.robot.fk(self.q(t)) @ self.fMo  # type: ignore[attr-defined]
 
     @property
     def moving(self) -> bool:
