@@ -105,8 +105,10 @@ def camera_mjcf(camera: PinholeCamera, name: str = "eye", pose: FloatArray | Non
     """A MuJoCo camera with our intrinsics at ``pose`` (parent frame ← our camera frame)."""
     T = np.eye(4) if pose is None else pose
     R_mj = T[:3, :3] @ MJ_FROM_CV
-    dx = camera.u0 - camera.width / 2.0
-    dy = camera.v0 - camera.height / 2.0
+    # our pixel coordinates put pixel centres at integers (OpenCV); MuJoCo's image plane runs [0, width) with the
+    # centre of pixel i at i + 0.5, hence the half-pixel shift
+    dx = camera.u0 + 0.5 - camera.width / 2.0
+    dy = camera.v0 + 0.5 - camera.height / 2.0
     return (f'<camera name="{name}" pos="{_pos(T[:3, 3])}" quat="{_quat(R_mj)}" resolution="{camera.width} {camera.height}" '
             f'sensorsize="{camera.width * 1e-5:.9g} {camera.height * 1e-5:.9g}" focalpixel="{camera.px:.9g} {camera.py:.9g}" '
             f'principalpixel="{-dx:.9g} {-dy:.9g}"/>')
