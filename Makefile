@@ -6,6 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= out/bench_servo
 BENCH_ARGS ?=
+export MUJOCO_GL ?= egl
 
 .PHONY: demo test venv clean
 

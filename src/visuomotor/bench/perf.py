@@ -124,7 +124,7 @@ def simulator_throughput(steps: int = 3000, repeats: int = 5) -> dict[str, Any]:
 def rendered_loop_rate(steps: int = 200) -> dict[str, Any]:
     """Full rendered loop (render + detect + PnP + control + robot) at 640×480 and 320×240, per-stage means."""
     try:
-        import mujoco  # noqa: F401
+        import visuomotor.sim.mujoco_scene  # noqa: F401  (sets the default MUJOCO_GL before MuJoCo loads)
     except ImportError:  # pragma: no cover
         return {}
     out: dict[str, Any] = {}

@@ -19,6 +19,9 @@ Offscreen rendering needs ``MUJOCO_GL=egl`` (or osmesa); :func:`make_renderer` e
 from __future__ import annotations
 
 import os
+
+# MuJoCo picks its OpenGL backend when it is first imported: default to headless EGL (Mesa) unless the user chose
+os.environ.setdefault("MUJOCO_GL", "egl")
 from dataclasses import dataclass
 from typing import Any
 
