@@ -109,3 +109,14 @@ def test_marker_lost_gives_zero_twist():
     }))
     assert r.summary["status"] == "features_lost" and r.summary["detection_rate"] < 1.0
     assert np.allclose(r.twist[-3:], 0.0)
+
+
+def test_rendered_suite_pairs_kinematic_and_rendered_runs():
+    from visuomotor.bench.cases import rendered_cases
+
+    cases = rendered_cases(quick=True)
+    kin = {(c.seed, c.label): c for c in cases if c.group == "kinematic"}
+    ren = {(c.seed, c.label): c for c in cases if c.group == "rendered"}
+    assert kin.keys() == ren.keys() and len(kin) == 9
+    for key, c in ren.items():
+        assert c.scenario["render"]["enabled"] and c.scenario["initial"] == kin[key].scenario["initial"]

@@ -281,5 +281,26 @@ def random_cases(quick: bool, hdvs_nn_model: str | None = None) -> list[Case]:
     return cases
 
 
+def rendered_cases(quick: bool) -> list[Case]:
+    """Case-2-style Panda starts run twice: with corners from the kinematic projection (+0.5 px noise) and with
+    corners detected in rendered MuJoCo frames, so the perception gap is visible."""
+    rng = np.random.default_rng(404)
+    poses: list[list[float]] = []
+    while len(poses) < (3 if quick else 12):
+        p = random_panda_pose(rng)
+        if _visible(p, GAZEBO_CAMERA, 0.12, margin=30.0) and goal_reachable(_panda_base("probe", p, 0.0)):
+            poses.append(p)
+    cases = []
+    for i, cMo in enumerate(poses):
+        for label in ("ibvs_current", "pbvs", "hdvs"):
+            base = _with_method(_panda_base(f"rendered_{i}", cMo, 0.0), label)
+            base["max_iterations"] = 800
+            rendered = {**base, "noise": {"pixel_std": 0.0}, "render": {"enabled": True}}
+            cases.append(Case(f"rendered/kinematic/{i}/{label}", "rendered", "kinematic", label, i, base, tags={"start": i}))
+            cases.append(Case(f"rendered/rendered/{i}/{label}", "rendered", "rendered", label, i, rendered,
+                              keep_trace=i == 0, tags={"start": i}))
+    return cases
+
+
 SUITES = {"classic": classic_cases, "case1": case1_cases, "case2": case2_cases, "case3": case3_cases,
-          "random": random_cases}
+          "random": random_cases, "rendered": rendered_cases}

@@ -144,3 +144,45 @@ def rendered_loop_rate(steps: int = 200) -> dict[str, Any]:
         out[f"{w}x{h}"] = {"hz": n / wall, "render_ms": s["render_ms"], "detect_ms": s["detect_ms"],
                            "control_us": s["step_time_us"], "detection_rate": s["detection_rate"], "steps": n}
     return out
+
+
+def detection_sweep(distances: tuple[float, ...] = (0.3, 0.5, 0.8, 1.2),
+                    tilts_deg: tuple[float, ...] = (0.0, 20.0, 40.0, 60.0)) -> list[dict[str, Any]]:
+    """Corner error (px) and pose error (mm, °) of the rendered AprilTag against ground truth (640×480, 0.12 m tag)."""
+    try:
+        from visuomotor.sim.mujoco_scene import TAG_ON_FLANGE, build_two_arm_scene, make_renderer, render
+    except ImportError:  # pragma: no cover
+        return []
+    from visuomotor.camera import PinholeCamera
+    from visuomotor.robots import panda
+    from visuomotor.spatial import inverse, thetau_from_rotation
+    from visuomotor.vision.apriltag import detect_tags, tag_pose
+
+    cam = PinholeCamera(GAZEBO_CAMERA["px"], GAZEBO_CAMERA["py"], GAZEBO_CAMERA["u0"], GAZEBO_CAMERA["v0"], 640, 480)
+    robot = panda()
+    eMc = pose_from_vector([0.05, -0.05, 0.04, 0.0, 0.0, -np.pi / 4])
+    wMc = robot.fk(robot.q_home) @ eMc
+    h = 0.06
+    P = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]])
+    rows = []
+    scene = renderer = None
+    for dist in distances:
+        for tilt in tilts_deg:
+            cMo = pose_from_vector([0.0, 0.0, dist, float(np.deg2rad(tilt)), 0.0, 0.3])
+            base = wMc @ cMo @ inverse(robot.fk(robot.q_home) @ TAG_ON_FLANGE)
+            scene = build_two_arm_scene(robot, robot, cam, eMc, base, tag_size=0.12)
+            renderer = make_renderer(scene)
+            scene.set_joints(robot.q_home, robot.q_home)
+            dets = detect_tags(render(scene, renderer))
+            row: dict[str, Any] = {"distance_m": dist, "tilt_deg": tilt, "detected": bool(dets)}
+            if dets:
+                uv, _ = cam.project(P @ cMo[:3, :3].T + cMo[:3, 3])
+                T, _ = tag_pose(dets[0].corners, cam.K, 0.12)
+                row.update({
+                    "corner_error_px": float(np.max(np.linalg.norm(dets[0].corners - uv, axis=1))),
+                    "position_error_mm": float(1000 * np.linalg.norm(T[:3, 3] - cMo[:3, 3])),
+                    "rotation_error_deg": float(np.degrees(np.linalg.norm(thetau_from_rotation(T[:3, :3] @ cMo[:3, :3].T)))),
+                })
+            rows.append(row)
+            renderer.close()
+    return rows

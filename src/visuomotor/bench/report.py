@@ -1148,6 +1148,40 @@ def _section_joint_limits(ctx: _Ctx) -> list[Block]:
 
 
 # ==== entry point ==================================================================================================
+def _section_rendered_suite(ctx: _Ctx) -> list[Block]:
+    """The same Panda starts with kinematic and with rendered (detected) corners: the perception gap."""
+    recs = ctx.suite("rendered")
+    if not recs:
+        return []
+    rows = []
+    for method in _methods(recs):
+        row: list[str | Cell] = [_name(method)]
+        for mode in ("kinematic", "rendered"):
+            rs = [r for r in recs if r.get("method") == method and r.get("scenario") == mode]
+            ok = [r for r in rs if _ok(r)]
+            errs = [_num(r.get("final_position_error_m")) for r in ok]
+            its = [_num(r.get("iterations")) for r in ok]
+            med = lambda v: float(np.median([x for x in v if x is not None])) if any(x is not None for x in v) else None  # noqa: E731
+            row += [f"{len(ok)}/{len(rs)}", fmt(med(its), ".0f"), _mm(med(errs), ".1f")]
+        rows.append(row)
+    blocks: list[Block] = [
+        Heading("Rendered perception vs kinematic projection", 2, "rendered-suite"),
+        Para("The same reachable Panda starts (calibrated camera, 0.12 m tag, goal 0.4 m above it): corners from the "
+             "kinematic projection with 0.5 px noise, and corners detected by OpenCV in rendered MuJoCo frames."),
+        Table(["law", "kinematic: success", "iterations", "final error mm", "rendered: success", "iterations",
+               "final error mm"], rows, "Success, median iterations and median final position error (successful runs)."),
+    ]
+    sweep = ((ctx.results.get("performance") or {}).get("detection_sweep")) or []
+    if sweep:
+        srows = [[fmt(r.get("distance_m"), ".2f"), fmt(r.get("tilt_deg"), ".0f"), "yes" if r.get("detected") else "no",
+                  fmt(_num(r.get("corner_error_px")), ".2f"), fmt(_num(r.get("position_error_mm")), ".1f"),
+                  fmt(_num(r.get("rotation_error_deg")), ".2f")] for r in sweep]
+        blocks.append(Table(["distance m", "tilt °", "detected", "max corner error px", "position error mm",
+                             "rotation error °"], srows,
+                            "AprilTag detection and IPPE pose accuracy on rendered 640×480 frames (0.12 m tag)."))
+    return blocks
+
+
 def _section_rendered(ctx: _Ctx) -> list[Block]:
     """Rendered perception loop rates (issue 4): render + detect + PnP + control per frame."""
     rl = ((ctx.results.get("performance") or {}).get("rendered_loop")) or {}
@@ -1225,7 +1259,8 @@ def build_report(out: Path, results: dict[str, Any], cases: list[Case]) -> tuple
         summary = summarize_records(records)
     blocks: list[Block] = []
     for section in (_section_header, _section_classic, _section_case1, _section_case2, _section_case3,
-                    lambda c: _section_random(c, summary or []), _section_lolimot, _section_perf, _section_rendered,
+                    lambda c: _section_random(c, summary or []), _section_lolimot, _section_rendered_suite,
+                    _section_perf, _section_rendered,
                     _section_joint_limits):
         blocks += section(ctx)
     return blocks, ctx.figures

@@ -29,6 +29,7 @@ RECORD_KEYS = [
     "rmse_orientation_deg", "camera_path_m", "max_retreat_m", "min_depth_m", "manipulability_mean",
     "manipulability_min", "manipulability_max", "null_space_leakage_max", "fov_fraction", "joint_limit_violations",
     "clamped_steps", "velocity_scaled_steps", "lost_steps", "guard_flipped", "step_time_us", "time_s",
+    "render_ms", "detect_ms", "detection_rate",
 ]
 
 
@@ -207,13 +208,14 @@ def run_servo_bench(
     records = [done[c.id] for c in cases if c.id in done]
     perf: dict[str, Any] = {}
     if "perf" in chosen:
-        from visuomotor.bench.perf import control_step_timings, rendered_loop_rate, simulator_throughput
+        from visuomotor.bench.perf import control_step_timings, detection_sweep, rendered_loop_rate, simulator_throughput
 
         if progress:
             print("timing control steps and simulator throughput (single process)…", flush=True)
         perf = {"control_step": control_step_timings(500 if quick else 2000, hdvs_nn_model),
                 "simulator": simulator_throughput(1000 if quick else 3000, 3 if quick else 7),
-                "rendered_loop": rendered_loop_rate(100 if quick else 400)}
+                "rendered_loop": rendered_loop_rate(100 if quick else 400),
+                "detection_sweep": detection_sweep((0.3, 0.8) if quick else (0.3, 0.5, 0.8, 1.2))}
     results = {
         "config": config,
         "machine": {"python": platform.python_version(), "platform": platform.platform(),
