@@ -120,3 +120,15 @@ def test_rendered_suite_pairs_kinematic_and_rendered_runs():
     assert kin.keys() == ren.keys() and len(kin) == 9
     for key, c in ren.items():
         assert c.scenario["render"]["enabled"] and c.scenario["initial"] == kin[key].scenario["initial"]
+
+
+def test_ur10e_camera_arm_variant():
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import scenario_from_dict
+
+    s = simulate(scenario_from_dict({
+        "camera": {"px": 554.256, "py": 554.256, "u0": 320, "v0": 240}, "target": {"tag_size": 0.12}, "robot": "ur10e",
+        "initial": {"cMo": [0.05, -0.03, 0.45, 0.1, -0.1, 0.4]}, "desired": {"cdMo": [0, 0, 0.4, 0, 0, 0]},
+        "method": "hdvs", "max_iterations": 600, "render": {"enabled": True},
+    })).summary
+    assert s["converged"] and s["detection_rate"] == 1.0 and s["joint_limit_violations"] == 0
