@@ -132,3 +132,23 @@ def test_ur10e_camera_arm_variant():
         "method": "hdvs", "max_iterations": 600, "render": {"enabled": True},
     })).summary
     assert s["converged"] and s["detection_rate"] == 1.0 and s["joint_limit_violations"] == 0
+
+
+def test_rendering_domain_randomization_changes_the_image_not_the_detection():
+    from visuomotor.sim.mujoco_scene import SceneRandomization
+
+    cMo = pose_from_vector([0.02, -0.01, 0.5, 0.1, -0.15, 0.4])
+    robot = panda()
+    wMo = robot.fk(robot.q_home) @ EMC @ cMo
+    base = wMo @ inverse(robot.fk(robot.q_home) @ TAG_ON_FLANGE)
+    images = []
+    for seed in (0, 1):
+        sc = build_two_arm_scene(robot, robot, CAM, EMC, base, tag_size=TAG, tag_id=7,
+                                 randomization=SceneRandomization(seed=seed, distractors=10))
+        sc.set_joints(robot.q_home, robot.q_home)
+        img = render(sc, make_renderer(sc))
+        images.append(img)
+        assert [d.tag_id for d in detect_tags(img)] == [7]
+    assert np.abs(images[0].astype(int) - images[1].astype(int)).mean() > 1.0
+    with pytest.raises(ValueError, match="lights"):
+        SceneRandomization(lights=20)

@@ -208,9 +208,15 @@ class Simulation:
             q_m = marker.q_home
             base = self.target.wMo(0.0) @ inverse(marker.fk(q_m) @ TAG_ON_FLANGE)
             self._marker_q = lambda t: q_m
+        dr = self.sc.render.randomize
+        randomization = None
+        if dr is not None:
+            from visuomotor.sim.mujoco_scene import SceneRandomization
+
+            randomization = SceneRandomization(seed=self.sc.seed, lights=dr.lights, distractors=dr.distractors)
         self.scene = build_two_arm_scene(
             self.robot, marker, self.camera, self.eMc, base, tag_size=float(self.sc.target.tag_size),  # type: ignore[arg-type]
-            tag_id=self.sc.render.tag_id, pretty=self.sc.render.pretty,
+            tag_id=self.sc.render.tag_id, pretty=self.sc.render.pretty, randomization=randomization,
         )
         self.renderer = make_renderer(self.scene)
 

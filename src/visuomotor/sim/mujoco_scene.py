@@ -143,10 +143,52 @@ class TwoArmScene:
         return homogeneous(self.data.xmat[bid].reshape(3, 3), self.data.xpos[bid])
 
 
+@dataclass
+class SceneRandomization:
+    """Rendering domain randomization (like the thesis' Gazebo DR): lights, colours and distractor objects.
+
+    Every draw comes from ``seed``; the tag itself keeps its black/white cells (only the background changes).
+    """
+
+    seed: int = 0
+    lights: int = 2  # number of lights with random position, direction and intensity
+    intensity: tuple[float, float] = (0.2, 0.9)
+    distractors: int = 6  # random boxes/spheres/cylinders around the tag
+    distractor_radius: tuple[float, float] = (0.3, 1.0)  # distance from the tag (m)
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.lights <= 8 or not 0 <= self.distractors <= 100:
+            raise ValueError(f"randomization needs 0–8 lights and 0–100 distractors, got {self.lights}, {self.distractors}")
+
+
+def _randomized_world(dr: SceneRandomization, centre: FloatArray) -> tuple[str, str, str]:
+    """``(lights XML, distractors XML, floor rgba)`` drawn from ``dr``."""
+    rng = np.random.default_rng(dr.seed)
+    lights = []
+    for _ in range(dr.lights):
+        pos = centre + rng.uniform([-1.5, -1.5, 0.5], [1.5, 1.5, 2.5])
+        d = centre - pos
+        k = rng.uniform(*dr.intensity)
+        lights.append(f'<light pos="{_pos(pos)}" dir="{_pos(d / np.linalg.norm(d))}" diffuse="{k:.3g} {k:.3g} {k:.3g}"/>')
+    objs = []
+    kinds = ("box", "sphere", "cylinder")
+    for i in range(dr.distractors):
+        r = rng.uniform(*dr.distractor_radius)
+        a = rng.uniform(0, 2 * np.pi)
+        pos = centre + np.array([r * np.cos(a), r * np.sin(a), rng.uniform(-0.3, 0.3)])
+        size = rng.uniform(0.02, 0.08, 3)
+        rgba = rng.uniform(0, 1, 3)
+        kind = kinds[int(rng.integers(3))]
+        objs.append(f'<geom name="distractor{i}" type="{kind}" pos="{_pos(pos)}" size="{_pos(size)}" '
+                    f'rgba="{_pos(rgba)} 1" contype="0" conaffinity="0"/>')
+    floor = f"{_pos(rng.uniform(0.2, 0.8, 3))} 1"
+    return "\n".join(lights), "\n".join(objs), floor
+
+
 def build_two_arm_scene(
     camera_robot: SerialChain, marker_robot: SerialChain, camera: PinholeCamera, eMc: FloatArray,
     marker_base: FloatArray, fMo: FloatArray | None = None, tag_size: float = 0.12, tag_id: int = 0,
-    pretty: bool = False,
+    pretty: bool = False, randomization: SceneRandomization | None = None,
 ) -> TwoArmScene:
     """The scene with the camera robot at the world origin and the marker robot at ``marker_base`` (world pose)."""
     import mujoco
@@ -156,12 +198,18 @@ def build_two_arm_scene(
     tag_xml = (f'<body name="tag" pos="{_pos(fMo[:3, 3])}" quat="{_quat(fMo[:3, :3])}">'
                f"{tag_mjcf(tag_id, tag_size)}</body>")
     quality = "" if pretty else '<quality shadowsize="0" offsamples="0"/>'
+    lights = '<light pos="0.5 0 2.5" dir="0 0 -1" diffuse="0.6 0.6 0.6"/>'
+    distractors, floor = "", "0.55 0.55 0.5 1"
+    if randomization is not None:
+        wMo = marker_base @ marker_robot.fk(marker_robot.q_home) @ fMo
+        lights, distractors, floor = _randomized_world(randomization, wMo[:3, 3])
     xml = f"""<mujoco model="visuomotor_two_arms">
   <visual>{quality}<global offwidth="{camera.width}" offheight="{camera.height}"/>
     <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/></visual>
   <worldbody>
-    <light pos="0.5 0 2.5" dir="0 0 -1" diffuse="0.6 0.6 0.6"/>
-    <geom type="plane" size="4 4 0.1" pos="0 0 -1.2" rgba="0.55 0.55 0.5 1"/>
+    {lights}
+    <geom type="plane" size="4 4 0.1" pos="0 0 -1.2" rgba="{floor}"/>
+    {distractors}
     {chain_mjcf(camera_robot, "cam_", np.eye(4), cam_xml)}
     {chain_mjcf(marker_robot, "mrk_", marker_base, tag_xml, rgba="0.85 0.8 0.75 1")}
   </worldbody>

@@ -246,6 +246,11 @@ class NoiseConfig(_Strict):
     pixel_std: float = Field(0.0, ge=0.0, le=50.0)
 
 
+class RenderRandomizationConfig(_Strict):
+    lights: int = Field(2, ge=0, le=8)
+    distractors: int = Field(6, ge=0, le=100)
+
+
 class RenderConfig(_Strict):
     """Rendered perception: corners come from AprilTag detection in MuJoCo images (robot scenarios only)."""
 
@@ -254,6 +259,7 @@ class RenderConfig(_Strict):
     pretty: bool = False  # MuJoCo's default quality (shadows, multisampling) instead of the fast settings
     video: str | None = None  # write an animated GIF with overlays here
     video_every: int = Field(4, ge=1, le=1000)
+    randomize: RenderRandomizationConfig | None = None  # rendering domain randomization, drawn from the scenario seed
 
 
 class HDVSNNConfig(_Strict):
