@@ -152,3 +152,21 @@ def test_rendering_domain_randomization_changes_the_image_not_the_detection():
     assert np.abs(images[0].astype(int) - images[1].astype(int)).mean() > 1.0
     with pytest.raises(ValueError, match="lights"):
         SceneRandomization(lights=20)
+
+
+@pytest.mark.parametrize("backend", ["bogus", "osmesa_missing"])
+def test_missing_gl_gives_a_clear_error(backend):
+    import subprocess
+    import sys
+
+    code = ("from visuomotor.sim.mujoco_scene import build_two_arm_scene, make_renderer\n"
+            "from visuomotor.robots import panda\nfrom visuomotor.camera import PinholeCamera\nimport numpy as np\n"
+            "r = panda(); sc = build_two_arm_scene(r, r, PinholeCamera(600, 600, 320, 240), np.eye(4), np.eye(4))\n"
+            "make_renderer(sc)\n")
+    env = {**os.environ, "MUJOCO_GL": "bogus" if backend == "bogus" else "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
+    if backend == "osmesa_missing":
+        env["LD_LIBRARY_PATH"] = "/nonexistent"
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    if proc.returncode == 0:
+        pytest.skip(f"an OpenGL backend for {backend} is available here")
+    assert "MUJOCO_GL" in proc.stderr and "egl" in proc.stderr

@@ -185,13 +185,25 @@ def _randomized_world(dr: SceneRandomization, centre: FloatArray) -> tuple[str, 
     return "\n".join(lights), "\n".join(objs), floor
 
 
+def _import_mujoco():  # type: ignore[no-untyped-def]
+    """Import MuJoCo with a clear message when its OpenGL backend setting is unusable."""
+    try:
+        import mujoco
+    except Exception as exc:  # noqa: BLE001 - ImportError, RuntimeError, or PyOpenGL errors for a missing backend
+        raise RuntimeError(
+            f"MuJoCo could not be loaded with MUJOCO_GL={os.environ.get('MUJOCO_GL', '(unset)')}: {exc}. Use "
+            "MUJOCO_GL=egl (Mesa/EGL, the default here) or osmesa."
+        ) from None
+    return mujoco
+
+
 def build_two_arm_scene(
     camera_robot: SerialChain, marker_robot: SerialChain, camera: PinholeCamera, eMc: FloatArray,
     marker_base: FloatArray, fMo: FloatArray | None = None, tag_size: float = 0.12, tag_id: int = 0,
     pretty: bool = False, randomization: SceneRandomization | None = None,
 ) -> TwoArmScene:
     """The scene with the camera robot at the world origin and the marker robot at ``marker_base`` (world pose)."""
-    import mujoco
+    mujoco = _import_mujoco()
 
     fMo = TAG_ON_FLANGE if fMo is None else fMo
     cam_xml = camera_mjcf(camera, "eye", eMc)
@@ -220,8 +232,7 @@ def build_two_arm_scene(
 
 def make_renderer(scene: TwoArmScene) -> Any:
     """An offscreen renderer at the camera resolution; a clear error when no OpenGL backend is available."""
-    import mujoco
-
+    mujoco = _import_mujoco()
     try:
         return mujoco.Renderer(scene.model, scene.camera.height, scene.camera.width)
     except Exception as exc:  # noqa: BLE001 - MuJoCo raises various errors without a GL context
