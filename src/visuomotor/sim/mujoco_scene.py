@@ -34,6 +34,7 @@ from visuomotor.spatial import homogeneous, inverse, rotation_from_thetau
 
 FloatArray = NDArray[np.float64]
 MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])  # our camera axes expressed in MuJoCo's camera axes
+FLOOR_Z = -1.2  # the floor plane, below the robots' pedestals
 from visuomotor.sim.target import TAG_ON_FLANGE  # noqa: E402  (default tag mounting on the marker flange)
 
 
@@ -63,8 +64,14 @@ def chain_mjcf(robot: SerialChain, prefix: str, base: FloatArray, flange_childre
     """Nested ``<body>`` XML of ``robot`` mounted at ``base`` (world pose); ``flange_children`` goes in the flange."""
     a, alpha, d, off, flange = mdh_parameters(robot)
     n = robot.n
+    # a pedestal from the floor (z = FLOOR_Z in the world) up to the base, for upright mountings
+    height = float(base[2, 3] - FLOOR_Z)
+    pedestal = ""
+    if height > 0.05 and base[2, 2] > 0.99:
+        pedestal = (f'<geom type="cylinder" size="0.09 {height / 2:.6g}" pos="0 0 {-height / 2:.6g}" '
+                    'rgba="0.25 0.25 0.28 1" contype="0" conaffinity="0"/>')
     xml = [f'<body name="{prefix}base" pos="{_pos(base[:3, 3])}" quat="{_quat(base[:3, :3])}">',
-           '<geom type="cylinder" size="0.06 0.03" rgba="0.3 0.3 0.3 1"/>']
+           '<geom type="cylinder" size="0.06 0.03" rgba="0.3 0.3 0.3 1"/>', pedestal]
     for i in range(n):
         ca, sa = np.cos(alpha[i]), np.sin(alpha[i])
         T = np.array([[1.0, 0, 0, a[i]], [0, ca, -sa, -sa * d[i]], [0, sa, ca, ca * d[i]], [0, 0, 0, 1]])
@@ -145,7 +152,7 @@ class TwoArmScene:
 
 @dataclass
 class SceneRandomization:
-    """Rendering domain randomization (like the thesis' Gazebo DR): lights, colours and distractor objects.
+    """Rendering domain randomization (like the thesis' Gazebo DR): lights, floor texture, distractor objects.
 
     Every draw comes from ``seed``; the tag itself keeps its black/white cells (only the background changes).
     """
@@ -181,8 +188,18 @@ def _randomized_world(dr: SceneRandomization, centre: FloatArray) -> tuple[str, 
         kind = kinds[int(rng.integers(3))]
         objs.append(f'<geom name="distractor{i}" type="{kind}" pos="{_pos(pos)}" size="{_pos(size)}" '
                     f'rgba="{_pos(rgba)} 1" contype="0" conaffinity="0"/>')
-    floor = f"{_pos(rng.uniform(0.2, 0.8, 3))} 1"
+    floor = 'material="dr_floor"'
     return "\n".join(lights), "\n".join(objs), floor
+
+
+def _randomized_assets(dr: SceneRandomization) -> str:
+    """A random checker/gradient texture for the floor (MuJoCo builtin textures, generated, no files)."""
+    rng = np.random.default_rng(dr.seed + 7919)
+    kind = ("checker", "gradient")[int(rng.integers(2))]
+    c1, c2 = rng.uniform(0, 1, 3), rng.uniform(0, 1, 3)
+    return (f'<asset><texture name="dr_floor_tex" type="2d" builtin="{kind}" width="256" height="256" '
+            f'rgb1="{_pos(c1)}" rgb2="{_pos(c2)}"/><material name="dr_floor" texture="dr_floor_tex" '
+            f'texrepeat="{rng.integers(2, 12)} {rng.integers(2, 12)}"/></asset>')
 
 
 def _import_mujoco():  # type: ignore[no-untyped-def]
@@ -211,16 +228,18 @@ def build_two_arm_scene(
                f"{tag_mjcf(tag_id, tag_size)}</body>")
     quality = "" if pretty else '<quality shadowsize="0" offsamples="0"/>'
     lights = '<light pos="0.5 0 2.5" dir="0 0 -1" diffuse="0.6 0.6 0.6"/>'
-    distractors, floor = "", "0.55 0.55 0.5 1"
+    distractors, floor, assets = "", 'rgba="0.55 0.55 0.5 1"', ""
     if randomization is not None:
+        assets = _randomized_assets(randomization)
         wMo = marker_base @ marker_robot.fk(marker_robot.q_home) @ fMo
         lights, distractors, floor = _randomized_world(randomization, wMo[:3, 3])
     xml = f"""<mujoco model="visuomotor_two_arms">
+  {assets}
   <visual>{quality}<global offwidth="{camera.width}" offheight="{camera.height}"/>
     <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/></visual>
   <worldbody>
     {lights}
-    <geom type="plane" size="4 4 0.1" pos="0 0 -1.2" rgba="{floor}"/>
+    <geom type="plane" size="4 4 0.1" pos="0 0 {FLOOR_Z}" {floor}/>
     {distractors}
     {chain_mjcf(camera_robot, "cam_", np.eye(4), cam_xml)}
     {chain_mjcf(marker_robot, "mrk_", marker_base, tag_xml, rgba="0.85 0.8 0.75 1")}
