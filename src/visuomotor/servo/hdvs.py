@@ -102,7 +102,7 @@ class HDVS(ControlLaw):
         if self.solve == "joint":
             return _decoupled_direction(L, m.cdMc(), e)
         L_xy, L_r, L_Pxy, L_Pr, e_p = self.blocks(m)
-        A, B = _pinv_xy(L_xy), _pinv_pr(L_Pr)
+        A, B = _pinv_xy(np.ascontiguousarray(L_xy)), _pinv_pr(np.ascontiguousarray(L_Pr))
         b_xy, b_r = A @ e, B @ e_p
         C_xy, C_r = A @ L_r, B @ L_Pxy
         d_xy, d_r = b_xy, np.zeros(4)
@@ -117,6 +117,21 @@ class HDVS(ControlLaw):
 
 
 @jit
+def _pinv_xy(L_xy: FloatArray) -> FloatArray:
+    """Pseudo-inverse of the stacked per-point ``diag(−1/Zᵢ, −1/Zᵢ)`` (2N × 2): ``L_xyᵀ / Σ 1/Zᵢ²``."""
+    return np.ascontiguousarray(L_xy.T) / np.sum(L_xy[0::2, 0] ** 2)
+
+
+@jit
+def _pinv_pr(L_Pr: FloatArray) -> FloatArray:
+    """Pseudo-inverse of ``L_Pr = [[r₃, 0], [0, L_ω]]`` (6 × 4, ``r₃`` a unit column): ``[[r₃ᵀ, 0], [0, L_ω⁻¹]]``."""
+    out = np.zeros((4, 6))
+    out[0, :3] = L_Pr[:3, 0]
+    out[1:, 3:] = np.linalg.inv(np.ascontiguousarray(L_Pr[3:, 1:]))
+    return out
+
+
+@jit
 def _decoupled_direction(L: FloatArray, cdMc: FloatArray, e: FloatArray) -> FloatArray:
     """Joint solution ``d`` of eqs. 2.17 + 2.20 (see the module docstring) from the point matrix ``L`` (2N×6)."""
     R = cdMc[:3, :3].copy()
@@ -124,31 +139,15 @@ def _decoupled_direction(L: FloatArray, cdMc: FloatArray, e: FloatArray) -> Floa
     e_p = np.empty(6)
     e_p[:3] = cdMc[:3, 3]
     e_p[3:] = w
-    # L_xy⁺ of the stacked diag(−1/Zᵢ): L_xyᵀ / Σ 1/Zᵢ²
-    A = L[:, :2].T / np.sum(L[0::2, 0] ** 2)
-    # L_Pr = [[r₃, 0], [0, L_ω]] (6×4, r₃ = third column of c*Rc, a unit vector): L_Pr⁺ = [[r₃ᵀ, 0], [0, L_ω⁻¹]]
-    B = np.zeros((4, 6))
-    B[0, :3] = R[:, 2]
-    B[1:, 3:] = np.linalg.inv(_L_omega(w))
-    L_Pxy = np.zeros((6, 2))
-    L_Pxy[:3, :] = R[:, :2]
+    LP = np.zeros((6, 6))  # L_P = blockdiag(c*Rc, L_ω)
+    LP[:3, :3] = R
+    LP[3:, 3:] = _L_omega(w)
+    A = _pinv_xy(np.ascontiguousarray(L[:, :2]))
+    B = _pinv_pr(np.ascontiguousarray(LP[:, 2:]))
     M = np.eye(6)
     M[:2, 2:] = A @ np.ascontiguousarray(L[:, 2:])
-    M[2:, :2] = B @ L_Pxy
+    M[2:, :2] = B @ np.ascontiguousarray(LP[:, :2])
     rhs = np.empty(6)
     rhs[:2] = A @ e
     rhs[2:] = B @ e_p
     return np.linalg.solve(M, rhs)
-
-
-def _pinv_xy(L_xy: FloatArray) -> FloatArray:
-    """Pseudo-inverse of the stacked per-point ``diag(−1/Zᵢ, −1/Zᵢ)`` (2N × 2): ``L_xyᵀ / Σ 1/Zᵢ²``."""
-    return L_xy.T / float(np.sum(L_xy[0::2, 0] ** 2))
-
-
-def _pinv_pr(L_Pr: FloatArray) -> FloatArray:
-    """Pseudo-inverse of ``L_Pr = [[r₃, 0], [0, L_ω]]`` (6 × 4, ``r₃`` a unit column): ``[[r₃ᵀ, 0], [0, L_ω⁻¹]]``."""
-    out = np.zeros((4, 6))
-    out[0, :3] = L_Pr[:3, 0]
-    out[1:, 3:] = np.linalg.inv(L_Pr[3:, 1:])
-    return out

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor._jit import jit
+from visuomotor.features.point import _point_interaction
 from visuomotor.spatial import homogeneous
 from visuomotor.spatial.transforms import _exp_map
 
@@ -106,29 +107,23 @@ def _transform(T: FloatArray, P: FloatArray, i: int) -> tuple[float, float, floa
 
 @jit
 def _refine(s: FloatArray, P: FloatArray, cMo: FloatArray, iterations: int, tol: float) -> tuple[FloatArray, float, bool]:
-    """Gauss–Newton on the reprojection error, normal equations accumulated point by point."""
+    """Gauss–Newton on the reprojection error (normal equations of the point interaction matrix, Cholesky)."""
     n = P.shape[0]
-    Li = np.empty((2, 6))
+    xy = np.empty((n, 2))
+    Z = np.empty(n)
+    r = np.empty(2 * n)
     for _ in range(iterations):
-        A = np.zeros((6, 6))
-        g = np.zeros(6)
         for i in range(n):
-            X, Y, Z = _transform(cMo, P, i)
-            if Z <= 0.0:
+            X, Y, Z[i] = _transform(cMo, P, i)
+            if Z[i] <= 0.0:
                 return cMo, np.inf, False
-            x, y, iz = X / Z, Y / Z, 1.0 / Z
-            rx, ry = x - s[i, 0], y - s[i, 1]
-            # point interaction matrix rows (see visuomotor.features.point)
-            Li[0, 0], Li[0, 1], Li[0, 2], Li[0, 3], Li[0, 4], Li[0, 5] = -iz, 0.0, x * iz, x * y, -(1.0 + x * x), y
-            Li[1, 0], Li[1, 1], Li[1, 2], Li[1, 3], Li[1, 4], Li[1, 5] = 0.0, -iz, y * iz, 1.0 + y * y, -x * y, -x
-            for a in range(6):
-                g[a] += Li[0, a] * rx + Li[1, a] * ry
-                for c in range(a, 6):
-                    A[a, c] += Li[0, a] * Li[0, c] + Li[1, a] * Li[1, c]
+            xy[i, 0], xy[i, 1] = X / Z[i], Y / Z[i]
+            r[2 * i], r[2 * i + 1] = xy[i, 0] - s[i, 0], xy[i, 1] - s[i, 1]
+        L = _point_interaction(xy, Z)
+        A = L.T @ L
+        g = L.T @ r
         for a in range(6):
             A[a, a] += 1e-12
-            for c in range(a):
-                A[a, c] = A[c, a]
         v = _solve_spd6(A, g)
         cMo = _exp_map(v, 1.0) @ cMo  # camera moved by −v: cMo ← exp(−v)⁻¹·cMo = exp(v)·cMo
         if v @ v < tol:
