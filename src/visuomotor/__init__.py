@@ -6,3 +6,8 @@ Layers (data flows one way):
 """
 
 __version__ = "0.1.0"
+
+try:  # register the Gymnasium environments (cheap: entry points are strings, nothing heavy is imported)
+    from visuomotor import envs as _envs  # noqa: F401
+except ImportError:  # pragma: no cover - gymnasium is a dependency; tolerate partial installs
+    pass

@@ -1,4 +1,5 @@
-"""Command-line interface: ``visuomotor servo`` (one run) and ``visuomotor bench servo`` (the ch. 2 suite)."""
+"""Command-line interface: ``visuomotor servo`` (one run), ``bench servo`` (the ch. 2 suite), ``lolimot``,
+``calibrate``, and the chapter-3 RL commands ``train vs``, ``evaluate vs`` and ``sweep vs``."""
 
 from __future__ import annotations
 
@@ -267,6 +268,100 @@ def _calib_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
 
 
+def _json_arg(text: str | None, name: str) -> dict:
+    import json
+
+    if not text:
+        return {}
+    try:
+        val = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"{name} must be a JSON object, e.g. '{{\"miscalibration\": 0.3}}': {exc}") from None
+    if not isinstance(val, dict):
+        raise SystemExit(f"{name} must be a JSON object")
+    return val
+
+
+def _cmd_train_vs(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.rl.train import TrainConfig, train
+
+    fields = {k: v for k, v in {
+        "algo": args.algo, "variant": args.variant, "seed": args.seed, "total_timesteps": args.steps,
+        "preset": args.preset, "threshold": args.threshold, "checkpoint_every": args.checkpoint_every,
+        "tensorboard": args.tensorboard, "env": _json_arg(args.env, "--env"), "penalty_coef": args.penalty_coef,
+        "hp_mode": args.hp_mode,
+    }.items() if v is not None}
+    fields.update(_json_arg(args.set, "--set"))
+    try:
+        cfg = TrainConfig(**fields)
+    except ValidationError as exc:
+        print(f"invalid training configuration:\n{exc}", file=sys.stderr)
+        return 2
+    out = args.out or f"out/train_vs/{cfg.algo}-{cfg.variant}-s{cfg.seed}"
+    summary = train(cfg, out, resume=not args.no_resume, progress=not args.no_progress)
+    hit = summary["threshold_hit"]
+    print(f"{out}: {summary['timesteps']} steps, {summary['episodes']} episodes, final moving average "
+          f"{summary['final_moving_average']}, threshold hit: {hit['timesteps'] if hit else 'no'}")
+    return 0
+
+
+def _cmd_evaluate_vs(args: argparse.Namespace) -> int:
+    from visuomotor.io import write_json_atomic
+    from visuomotor.rl.evaluate import evaluate, expert_methods, load_run_policy
+    from visuomotor.rl.report import write_eval_report
+
+    env_cfg = _json_arg(args.env, "--env")
+    methods = expert_methods(env_cfg) if not args.no_experts else {}
+    for run in args.runs:
+        name = Path(run).name
+        methods[name] = load_run_policy(run)
+    if not methods:
+        print("nothing to evaluate: give run folders or drop --no-experts", file=sys.stderr)
+        return 2
+    seeds = list(range(args.first_seed, args.first_seed + args.episodes))
+    res = evaluate(methods, seeds, keep_traces=1)
+    out = Path(args.out)
+    write_json_atomic(out / "evaluation.json", res)
+    write_eval_report(res, out)
+    for k, v in res.items():
+        s = v["summary"]
+        print(f"{k:>24}: avg reward {s['return']['mean']:9.1f}  2-D RMSE {s['rmse_2d_px']['mean']:6.2f} px  "
+              f"failures {s['failures']}/{s['episodes']}")
+    print(f"report: {out / 'report.html'}")
+    return 0
+
+
+def _cmd_sweep_vs(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.rl.sweep import SweepConfig, run_sweep
+
+    fields = {k: v for k, v in {
+        "variants": args.variants, "seeds": args.seeds, "algo": args.algo, "total_timesteps": args.steps,
+        "preset": args.preset, "threshold": args.threshold, "backend": args.backend, "workers": args.workers,
+        "ray_address": args.ray_address, "env": _json_arg(args.env, "--env"), "train": _json_arg(args.set, "--set"),
+    }.items() if v is not None}
+    if args.eval_episodes is not None:
+        fields["eval_seeds"] = list(range(100_000, 100_000 + args.eval_episodes))
+    if args.ray_address and args.backend is None:
+        fields["backend"] = "ray"
+    try:
+        cfg = SweepConfig(**fields)
+    except ValidationError as exc:
+        print(f"invalid sweep configuration:\n{exc}", file=sys.stderr)
+        return 2
+    data = run_sweep(cfg, args.out, progress=not args.no_progress)
+    agg = data["aggregate"]
+    for v, d in agg["variants"].items():
+        print(f"{v:>9}: reached {d['reached']}/{d['runs']}, median steps {d['median_steps']}, "
+              f"eval avg reward {d['eval_return_mean']:.1f}")
+    print(agg.get("reduction_note", ""))
+    print(f"report: {Path(args.out) / 'report.html'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="visuomotor", description="Vision-guided robot manipulation toolkit.")
     p.add_argument("--version", action="store_true", help="print the version and exit")
@@ -349,6 +444,65 @@ def build_parser() -> argparse.ArgumentParser:
     pch.add_argument("--method", default="tsai", choices=["tsai", "park", "horaud", "daniilidis"])
     pch.add_argument("--out", default="out/calibration/eMc.yaml")
     pch.set_defaults(func=_cmd_calibrate_handeye)
+
+    from visuomotor.rl.train import RUN_VARIANTS
+
+    pt = sub.add_parser("train", help="train learning controllers", description="Reinforcement-learning training runs.")
+    tsub = pt.add_subparsers(dest="train")
+    ptv = tsub.add_parser("vs", help="AORLD TD3/DDPG on visuomotor/VisualServo-v0 (thesis ch. 3)", description=(
+        "Trains one agent with progress bar, periodic checkpoints (model + replay buffer) and resume; writes "
+        "DIR/monitor.csv, DIR/progress/progress.csv, DIR/model.zip and DIR/summary.json."))
+    ptv.add_argument("--algo", choices=["td3", "ddpg"], default=None, help="td3 (default) or ddpg (case 1)")
+    ptv.add_argument("--variant", choices=RUN_VARIANTS, default=None,
+                     help="none | cl | hl | hf | hp | filter (case-1 DDPG) | residual (residual TD3 on HDVS)")
+    ptv.add_argument("--seed", type=int, default=None)
+    ptv.add_argument("--steps", type=int, default=None, help="total environment steps (default 20000)")
+    ptv.add_argument("--preset", choices=["fast", "thesis"], default=None,
+                     help="fast (64-64, batch 128; default) or thesis (Tables 3.1/3.3, 400-300, batch 512)")
+    ptv.add_argument("--threshold", type=float, default=None, help="record when the moving-average return reaches this")
+    ptv.add_argument("--penalty-coef", type=float, default=None, help="β of the CL/HL actor penalty (default 2.5)")
+    ptv.add_argument("--hp-mode", choices=["exact", "legacy_alg7"], default=None)
+    ptv.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints (default 5000)")
+    ptv.add_argument("--tensorboard", action="store_true", default=None, help="also log TensorBoard (if installed)")
+    ptv.add_argument("--env", default=None, help="JSON object of VisualServoConfig overrides")
+    ptv.add_argument("--set", default=None, help="JSON object of further TrainConfig fields")
+    ptv.add_argument("--out", default=None, help="run folder (default out/train_vs/ALGO-VARIANT-sSEED)")
+    ptv.add_argument("--no-resume", action="store_true", help="start over even if the folder holds a checkpoint")
+    ptv.add_argument("--no-progress", action="store_true")
+    ptv.set_defaults(func=_cmd_train_vs)
+
+    pev = sub.add_parser("evaluate", help="evaluate controllers", description="Evaluation reports.")
+    esub = pev.add_subparsers(dest="evaluate")
+    pevs = esub.add_parser("vs", help="trained policies vs IBVS/PBVS/HDVS on the same starts (Table 3.2)",
+                           description="Writes DIR/evaluation.json, DIR/report.md and DIR/report.html.")
+    pevs.add_argument("runs", nargs="*", help="training run folders")
+    pevs.add_argument("--episodes", type=int, default=20)
+    pevs.add_argument("--first-seed", type=int, default=100_000)
+    pevs.add_argument("--env", default=None, help="JSON VisualServoConfig overrides for the experts")
+    pevs.add_argument("--no-experts", action="store_true")
+    pevs.add_argument("--out", default="out/evaluate_vs")
+    pevs.set_defaults(func=_cmd_evaluate_vs)
+
+    psw = sub.add_parser("sweep", help="grids of training runs", description="Variant × seed grids with one report.")
+    swsub = psw.add_subparsers(dest="sweep")
+    psv = swsub.add_parser("vs", help="AORLD variants × seeds, steps-to-threshold (thesis ch. 3 headline)",
+                           description="Writes DIR/sweep.json, DIR/report.md, DIR/report.html and DIR/runs/*.")
+    psv.add_argument("--variants", nargs="+", default=None, help="default: none cl hl hf hp residual")
+    psv.add_argument("--seeds", type=int, nargs="+", default=None, help="default: 0 1 2 3 4")
+    psv.add_argument("--algo", choices=["td3", "ddpg"], default=None)
+    psv.add_argument("--steps", type=int, default=None, help="environment steps per run (default 30000)")
+    psv.add_argument("--preset", choices=["fast", "thesis"], default=None)
+    psv.add_argument("--threshold", type=float, default=None, help="default: the best expert's mean return")
+    psv.add_argument("--eval-episodes", type=int, default=None, help="evaluation starts (default 20)")
+    psv.add_argument("--backend", choices=["sequential", "processes", "ray"], default=None,
+                     help="sequential (default), processes (local pool) or ray")
+    psv.add_argument("--workers", type=int, default=None, help="parallel runs for processes/local ray (default 2)")
+    psv.add_argument("--ray-address", default=None, help="existing Ray cluster (implies --backend ray)")
+    psv.add_argument("--env", default=None, help="JSON VisualServoConfig overrides")
+    psv.add_argument("--set", default=None, help="JSON TrainConfig fields for every run")
+    psv.add_argument("--out", default="out/sweep_vs")
+    psv.add_argument("--no-progress", action="store_true")
+    psv.set_defaults(func=_cmd_sweep_vs)
     return p
 
 
@@ -361,7 +515,7 @@ def main(argv: list[str] | None = None) -> int:
         print(__version__)
         return 0
     if not hasattr(args, "func"):
-        if args.command in ("bench", "lolimot", "calibrate"):
+        if args.command in ("bench", "lolimot", "calibrate", "train", "evaluate", "sweep"):
             parser.parse_args([args.command, "--help"])
         parser.print_help()
         return 2

@@ -1,0 +1,1 @@
+"""Reinforcement learning on the visuomotor environments: AORLD expert-bounded TD3/DDPG (thesis ch. 3)."""

@@ -1,0 +1,211 @@
+"""Markdown/HTML reports of AORLD sweeps and evaluations (with figures)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from visuomotor.bench.report import Bullets, Heading, Image, Para, Table, render_html, render_markdown
+from visuomotor.io import write_text_atomic
+
+COLORS = {"none": "#444444", "cl": "#1f77b4", "hl": "#d62728", "hf": "#2ca02c", "hp": "#9467bd",
+          "filter": "#8c564b", "residual": "#ff7f0e", "ibvs": "#17becf", "pbvs": "#bcbd22", "hdvs": "#e377c2"}
+NAMES = {"none": "TD3", "cl": "AORLD-CL", "hl": "AORLD-HL", "hf": "AORLD-HF", "hp": "AORLD-HP",
+         "filter": "AORLD case-1 filter", "residual": "residual TD3 on HDVS", "ibvs": "IBVS", "pbvs": "PBVS",
+         "hdvs": "HDVS"}
+TABLE_METRICS = [("return", "avg. reward", ".1f"), ("rmse_2d_px", "2-D RMSE (px)", ".2f"),
+                 ("error_range_px", "error range (px)", ".1f"), ("position_rmse_m", "pos. RMSE (m)", ".3f"),
+                 ("orientation_rmse_rad", "orient. RMSE (rad)", ".3f"), ("final_position_error_m", "final dist. (m)", ".4f"),
+                 ("manipulability_mean", "manip. mean", ".4f"), ("manipulability_min", "manip. min", ".4f"),
+                 ("manipulability_max", "manip. max", ".4f"), ("iterations", "iterations (<2 px)", ".0f")]
+
+
+def _fmt(v: Any, spec: str) -> str:
+    return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def metrics_table(summaries: dict[str, dict[str, Any]], caption: str) -> Table:
+    rows = []
+    for name, s in summaries.items():
+        row = [NAMES.get(name, name), f"{s['episodes'] - s['failures']}/{s['episodes']}", f"{s['converged']}/{s['episodes']}"]
+        row += [_fmt(s[k]["mean"], spec) for k, _, spec in TABLE_METRICS]
+        rows.append(row)
+    return Table(["method", "no failure", "converged"] + [c for _, c, _ in TABLE_METRICS], rows, caption)
+
+
+def _moving(r: np.ndarray, w: int) -> np.ndarray:
+    c = np.cumsum(np.insert(r, 0, 0.0))
+    out = np.empty_like(r)
+    for i in range(len(r)):
+        j = max(0, i - w + 1)
+        out[i] = (c[i + 1] - c[j]) / (i + 1 - j)
+    return out
+
+
+def _curves(out: Path, data: dict[str, Any]) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+    from visuomotor.rl.train import read_monitor
+
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    w = data["config"]["window"]
+    for name, res in data["runs"].items():
+        eps = read_monitor(out / "runs" / name / "monitor.csv")
+        if not eps:
+            continue
+        steps = np.array([e["steps"] for e in eps])
+        r = np.array([e["r"] for e in eps])
+        curves.setdefault(res["summary"]["variant"], []).append((steps, _moving(r, w)))
+    return curves
+
+
+def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    fig_dir = out / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    cfg, agg, thr = data["config"], data["aggregate"], data["threshold"]
+    budget = cfg["total_timesteps"]
+    curves = _curves(out, data)
+    # training curves
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    grid = np.linspace(0, budget, 200)
+    for v, cs in curves.items():
+        ys = []
+        for steps, ma in cs:
+            y = np.interp(grid, steps, ma, left=np.nan, right=ma[-1])
+            y[grid < steps[0]] = np.nan
+            ys.append(y)
+        Y = np.array(ys)
+        with np.errstate(all="ignore"):
+            med = np.nanmedian(Y, axis=0)
+        ax.plot(grid, med, color=COLORS.get(v), label=f"{NAMES.get(v, v)} (median of {len(cs)})")
+        ax.fill_between(grid, np.nanmin(Y, axis=0), np.nanmax(Y, axis=0), color=COLORS.get(v), alpha=0.12)
+    ax.axhline(thr, color="k", ls="--", lw=1, label=f"threshold {thr:.0f} (best expert)")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(f"moving-average episode return ({cfg['window']} episodes)")
+    lo = min([thr] + [float(np.nanpercentile(np.concatenate([c[1] for c in cs]), 5)) for cs in curves.values()] or [thr])
+    ax.set_ylim(lo - 0.05 * abs(lo), max(0.0, thr + 0.3 * abs(thr)))
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(fig_dir / "training_curves.png", dpi=110)
+    plt.close(fig)
+    # steps to threshold
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for i, v in enumerate(cfg["variants"]):
+        s = np.array(agg["variants"][v]["steps_to_threshold"], dtype=float)
+        hit = np.isfinite(s)
+        x = np.full(s.shape, i) + np.linspace(-0.15, 0.15, max(len(s), 1))[: len(s)]
+        ax.scatter(x[hit], s[hit], color=COLORS.get(v), zorder=3)
+        ax.scatter(x[~hit], np.full((~hit).sum(), budget), marker="^", facecolors="none", edgecolors=COLORS.get(v), zorder=3)
+        m = agg["variants"][v]["median_steps"]
+        if m is not None and np.isfinite(m):
+            ax.hlines(m, i - 0.3, i + 0.3, color="k")
+    ax.axhline(budget, color="grey", ls=":", lw=1)
+    ax.set_xticks(range(len(cfg["variants"])), [NAMES.get(v, v) for v in cfg["variants"]], rotation=20, fontsize=8)
+    ax.set_ylabel("steps to threshold (△ = not reached)")
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(fig_dir / "steps_to_threshold.png", dpi=110)
+    plt.close(fig)
+    # evaluation comparison
+    eval_sum = {**data["experts"]}
+    for v in cfg["variants"]:
+        runs = [r for r in data["runs"].values() if r["summary"]["variant"] == v]
+        if runs:
+            eval_sum[v] = _pool([r["eval"] for r in runs])
+    fig, axes = plt.subplots(1, 4, figsize=(13, 3.4))
+    names = list(eval_sum)
+    for ax, (k, title) in zip(axes, [("return", "average reward"), ("rmse_2d_px", "2-D RMSE (px)"),
+                                     ("manipulability_mean", "mean manipulability"), ("position_rmse_m", "position RMSE (m)")]):
+        vals = [eval_sum[n][k]["mean"] or 0.0 for n in names]
+        ax.bar(range(len(names)), vals, color=[COLORS.get(n, "#999") for n in names])
+        ax.set_xticks(range(len(names)), [NAMES.get(n, n) for n in names], rotation=60, fontsize=7)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(fig_dir / "evaluation.png", dpi=110)
+    plt.close(fig)
+
+    rows = []
+    for v in cfg["variants"]:
+        d = agg["variants"][v]
+        m, (lo_ci, hi_ci) = d["median_steps"], d["ci95"]
+        med = "> budget" if m is None or not np.isfinite(m) else f"{m:.0f}"
+        ci = "—" if lo_ci is None else f"[{_fmt(lo_ci, '.0f') if np.isfinite(lo_ci) else '> budget'}, {_fmt(hi_ci, '.0f') if np.isfinite(hi_ci) else '> budget'}]"
+        rows.append([NAMES.get(v, v), f"{d['reached']}/{d['runs']}", med, ci, _fmt(d["eval_return_mean"], ".1f"),
+                     str(d["eval_failures"]), _fmt(d["wall_s_mean"], ".0f")])
+    hp = data["runs"][next(iter(data["runs"]))]["summary"]["hyperparameters"] if data["runs"] else {}
+    blocks = [
+        Heading("AORLD sweep: expert-bounded TD3 on VisualServo-v0", 1),
+        Para(f"{len(cfg['variants'])} variants × {len(cfg['seeds'])} seeds, {budget} environment steps each, "
+             f"algorithm {cfg['algo'].upper()}, preset `{cfg['preset']}`; evaluation on {len(cfg['eval_seeds'])} fixed "
+             f"starts. Threshold = best expert's mean return on those starts ({agg['best_expert'].upper()}, {thr:.1f}); "
+             f"a run reaches it when the moving average of {cfg['window']} training episodes first does. "
+             f"Sweep wall time {data['wall_s']:.0f} s with backend `{cfg['backend']}`."),
+        Heading("Headline: steps to threshold"),
+        Table(["variant", "reached", "median steps", "95 % CI (bootstrap)", "eval. avg. reward", "eval. failures",
+               "wall s/run"], rows),
+        Para(agg.get("reduction_note", ""), "note"),
+        Image("figures/steps_to_threshold.png", "Steps to threshold per seed; △ = not reached within the budget."),
+        Heading("Training curves"),
+        Image("figures/training_curves.png", "Moving-average training return (median over seeds, band = min–max)."),
+        Heading("Evaluation against the experts (Table 3.2, Figs. 3.13–3.15)"),
+        metrics_table(eval_sum, "Means over the evaluation starts (trained variants: pooled over seeds)."),
+        Image("figures/evaluation.png", ""),
+        Heading("Settings (identical for every variant)"),
+        Bullets([f"`{k}` = {v}" for k, v in hp.items()] + [f"env overrides: {cfg['env'] or 'none'}",
+                                                          f"extra train settings: {cfg['train'] or 'none'}"]),
+    ]
+    write_text_atomic(out / "report.md", render_markdown(blocks))
+    write_text_atomic(out / "report.html", render_html(blocks, "AORLD sweep"))
+
+
+def _pool(evals: list[dict[str, Any]]) -> dict[str, Any]:
+    """Pool per-run evaluation summaries (means weighted by their counts)."""
+    out: dict[str, Any] = {"episodes": sum(e["episodes"] for e in evals), "failures": sum(e["failures"] for e in evals),
+                           "converged": sum(e["converged"] for e in evals)}
+    for k in evals[0]:
+        if isinstance(evals[0][k], dict) and "mean" in evals[0][k]:
+            num = sum((e[k]["mean"] or 0.0) * e[k]["n"] for e in evals)
+            n = sum(e[k]["n"] for e in evals)
+            out[k] = {"mean": num / n if n else None, "n": n}
+    return out
+
+
+def write_eval_report(results: dict[str, Any], out: str | Path, title: str = "Visual-servoing evaluation") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    summaries = {k: v["summary"] for k, v in results.items()}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    for name, res in results.items():
+        tr = res["episodes"][0].get("trace")
+        if tr:
+            axes[0].semilogy(np.maximum(tr["rms_px"], 1e-3), label=NAMES.get(name, name), color=COLORS.get(name))
+            axes[1].plot(tr["manipulability"], color=COLORS.get(name))
+    axes[0].set_xlabel("step")
+    axes[0].set_ylabel("RMS corner error (px)")
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel("step")
+    axes[1].set_ylabel("manipulability")
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "figures" / "first_start.png", dpi=110)
+    plt.close(fig)
+    n = next(iter(summaries.values()))["episodes"]
+    blocks = [Heading(title, 1), Para(f"{n} evaluation starts, identical for every method."),
+              metrics_table(summaries, "Means over the starts."),
+              Image("figures/first_start.png", "First start: image error and manipulability (cf. Figs. 3.9, 3.11).")]
+    write_text_atomic(out / "report.md", render_markdown(blocks))
+    write_text_atomic(out / "report.html", render_html(blocks, title))

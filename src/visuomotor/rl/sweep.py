@@ -1,0 +1,210 @@
+r"""Grids of AORLD training runs (variants × seeds) and the headline steps-to-threshold measurement.
+
+``run_sweep`` (CLI ``visuomotor sweep vs``):
+
+1. evaluates the three experts on the evaluation starts; unless a threshold is given, the threshold is the best
+   expert's mean episode return there ("as good as the best classical controller");
+2. trains every (variant, seed) run with that threshold recorded (moving average over ``window`` training
+   episodes first reaching it), then evaluates the final policy on the same starts — each run is one task for
+   the chosen backend: ``sequential`` (in process), ``processes`` (a local process pool) or ``ray``
+   (``ray.remote`` tasks on a local instance, or an existing cluster with ``ray_address``). Ray stays
+   optional: nothing imports it unless that backend is chosen;
+3. aggregates per variant the median steps-to-threshold with a bootstrap 95 % interval over seeds (runs that
+   never reach the threshold count as +∞: a censored median is reported as "> budget"), the reduction of the
+   best AORLD variant relative to plain TD3, and the evaluation metrics against the experts;
+4. writes ``sweep.json`` and ``report.md`` / ``report.html`` with training curves (Fig. 3.12 style) and the
+   metric comparison (Figs. 3.13–3.15 style).
+
+Runs resume from their checkpoints, so a re-launched sweep continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from visuomotor.io import write_json_atomic
+
+Backend = Literal["sequential", "processes", "ray"]
+
+
+class SweepConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    variants: list[str] = Field(default_factory=lambda: ["none", "cl", "hl", "hf", "hp", "residual"])
+    seeds: list[int] = Field(default_factory=lambda: [0, 1, 2, 3, 4])
+    algo: Literal["td3", "ddpg"] = "td3"
+    total_timesteps: int = Field(30_000, ge=1, le=100_000_000)
+    preset: Literal["thesis", "fast"] = "fast"
+    train: dict[str, Any] = Field(default_factory=dict, description="extra TrainConfig fields for every run")
+    env: dict[str, Any] = Field(default_factory=dict)
+    eval_seeds: list[int] = Field(default_factory=lambda: list(range(100_000, 100_020)))
+    threshold: float | None = None
+    window: int = Field(20, ge=1, le=10_000)
+    backend: Backend = "sequential"
+    workers: int = Field(2, ge=1, le=1024)
+    ray_address: str | None = None
+
+    @field_validator("variants")
+    @classmethod
+    def _variants(cls, v: list[str]) -> list[str]:
+        from visuomotor.rl.train import RUN_VARIANTS
+
+        bad = [x for x in v if x not in RUN_VARIANTS]
+        if bad or not v:
+            raise ValueError(f"variants must be a non-empty subset of {RUN_VARIANTS}, got {v}")
+        return v
+
+    @field_validator("seeds", "eval_seeds")
+    @classmethod
+    def _seeds(cls, v: list[int]) -> list[int]:
+        if not v or any(s < 0 for s in v) or len(set(v)) != len(v):
+            raise ValueError(f"seeds must be a non-empty list of distinct non-negative integers, got {v}")
+        return v
+
+
+def _run_one(cfg_dict: dict[str, Any], run_dir: str, eval_seeds: list[int]) -> dict[str, Any]:
+    """Train one run (resuming if possible) and evaluate its final policy: the unit of work of every backend."""
+    import torch as th
+
+    from visuomotor.rl.evaluate import evaluate, load_run_policy
+    from visuomotor.rl.train import TrainConfig, train
+
+    th.set_num_threads(1)
+    cfg = TrainConfig(**cfg_dict)
+    t0 = time.perf_counter()
+    summary = train(cfg, run_dir, resume=True, progress=False)
+    summary["wall_s_total"] = time.perf_counter() - t0
+    policy, env = load_run_policy(run_dir)
+    ev = evaluate({"policy": (policy, env)}, eval_seeds, keep_traces=1)["policy"]
+    write_json_atomic(Path(run_dir) / "eval.json", ev)
+    return {"summary": summary, "eval": ev["summary"], "trace": ev["episodes"][0].get("trace")}
+
+
+def _bootstrap_median_ci(values: list[float], rng: np.random.Generator, n: int = 4000) -> tuple[float, float]:
+    arr = np.asarray(values, dtype=float)
+    meds = np.median(rng.choice(arr, size=(n, arr.size), replace=True), axis=1)
+    return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+
+
+def aggregate(cfg: SweepConfig, results: dict[str, dict[str, Any]], experts: dict[str, Any], threshold: float) -> dict[str, Any]:
+    rng = np.random.default_rng(0)
+    per_variant: dict[str, Any] = {}
+    for v in cfg.variants:
+        runs = [results[k] for k in results if results[k]["summary"]["variant"] == v]
+        steps = [r["summary"]["threshold_hit"]["timesteps"] if r["summary"]["threshold_hit"] else float("inf") for r in runs]
+        med = float(np.median(steps)) if steps else None
+        lo, hi = _bootstrap_median_ci(steps, rng) if steps else (None, None)
+        rets = [r["eval"]["return"]["mean"] for r in runs]
+        per_variant[v] = {
+            "runs": len(runs), "reached": int(np.sum(np.isfinite(steps))), "steps_to_threshold": steps,
+            "median_steps": med, "ci95": [lo, hi], "eval_return_mean": float(np.mean(rets)) if rets else None,
+            "eval_return_per_seed": rets,
+            "eval_failures": int(sum(r["eval"]["failures"] for r in runs)),
+            "wall_s_mean": float(np.mean([r["summary"]["wall_s_total"] for r in runs])) if runs else None,
+        }
+    out: dict[str, Any] = {"threshold": threshold, "variants": per_variant}
+    if "none" in per_variant:
+        base = per_variant["none"]["median_steps"]
+        bounded = {v: d for v, d in per_variant.items() if v != "none"}
+        if bounded:
+            best = min(bounded, key=lambda v: (bounded[v]["median_steps"], -(bounded[v]["eval_return_mean"] or -1e18)))
+            b = bounded[best]["median_steps"]
+            if np.isfinite(b) and np.isfinite(base):
+                red: float | None = 1.0 - b / base
+                note = f"{100 * red:.0f} % fewer steps than plain TD3"
+            elif np.isfinite(b):
+                red, note = None, f"plain TD3 did not reach the threshold within {cfg.total_timesteps} steps (median censored); the reduction is > {100 * (1 - b / cfg.total_timesteps):.0f} %"
+            else:
+                red, note = None, "no bounded variant reached the threshold in the median"
+            out["best_variant"] = best
+            out["reduction_vs_td3"] = red
+            out["reduction_note"] = note
+    best_expert = max(experts, key=lambda k: experts[k]["return"]["mean"])
+    out["best_expert"] = best_expert
+    out["best_expert_return"] = experts[best_expert]["return"]["mean"]
+    return out
+
+
+def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[str, Any]:
+    from visuomotor.rl.evaluate import evaluate, expert_methods
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "sweep_config.json", cfg.model_dump(mode="json"))
+    exp = evaluate(expert_methods(cfg.env), cfg.eval_seeds, keep_traces=1)
+    experts = {k: v["summary"] for k, v in exp.items()}
+    threshold = cfg.threshold if cfg.threshold is not None else max(e["return"]["mean"] for e in experts.values())
+    jobs: dict[str, tuple[dict[str, Any], str]] = {}
+    for v in cfg.variants:
+        for s in cfg.seeds:
+            name = f"{cfg.algo}-{v}-s{s}"
+            tc = {**cfg.train, "algo": cfg.algo, "variant": v, "seed": s, "total_timesteps": cfg.total_timesteps,
+                  "preset": cfg.preset, "env": cfg.env, "threshold": threshold, "window": cfg.window}
+            jobs[name] = (tc, str(out / "runs" / name))
+    from visuomotor.rl.train import TrainConfig
+
+    for tc, _ in jobs.values():
+        TrainConfig(**tc)  # fail fast on a bad grid
+    t0 = time.perf_counter()
+    results = _execute(cfg, jobs, progress)
+    wall = time.perf_counter() - t0
+    agg = aggregate(cfg, results, experts, threshold)
+    data = {"config": cfg.model_dump(mode="json"), "threshold": threshold, "experts": experts,
+            "expert_traces": {k: v["episodes"][0].get("trace") for k, v in exp.items()},
+            "runs": results, "aggregate": agg, "wall_s": wall}
+    write_json_atomic(out / "sweep.json", data)
+    from visuomotor.rl.report import write_sweep_report
+
+    write_sweep_report(data, out)
+    return data
+
+
+def _execute(cfg: SweepConfig, jobs: dict[str, tuple[dict[str, Any], str]], progress: bool) -> dict[str, dict[str, Any]]:
+    from tqdm import tqdm
+
+    eval_seeds = list(cfg.eval_seeds)
+    results: dict[str, dict[str, Any]] = {}
+    bar = tqdm(total=len(jobs), unit="run", desc="sweep", disable=not progress)
+    if cfg.backend == "sequential":
+        for name, (tc, rd) in jobs.items():
+            results[name] = _run_one(tc, rd, eval_seeds)
+            bar.update(1)
+    elif cfg.backend == "processes":
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+            futs = {pool.submit(_run_one, tc, rd, eval_seeds): name for name, (tc, rd) in jobs.items()}
+            for f in as_completed(futs):
+                results[futs[f]] = f.result()
+                bar.update(1)
+    else:
+        try:
+            import ray
+        except ImportError as exc:  # pragma: no cover - depends on the optional extra
+            raise RuntimeError("backend 'ray' needs the optional extra: pip install 'visuomotor[ray]'") from exc
+        if not ray.is_initialized():
+            if cfg.ray_address:
+                ray.init(address=cfg.ray_address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=cfg.workers, include_dashboard=False, log_to_driver=False)
+        remote = ray.remote(num_cpus=1)(_run_one)
+        refs = {remote.remote(tc, rd, eval_seeds): name for name, (tc, rd) in jobs.items()}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for r in done:
+                results[refs[r]] = ray.get(r)
+                bar.update(1)
+    bar.close()
+    return {k: results[k] for k in jobs}
+
+
+def load_sweep(out: str | Path) -> dict[str, Any]:
+    return json.loads((Path(out) / "sweep.json").read_text())
