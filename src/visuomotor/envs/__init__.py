@@ -6,6 +6,7 @@ import gymnasium as gym
 
 ENV_IDS = {
     "visuomotor/VisualServo-v0": ("visuomotor.envs.visual_servo:VisualServoEnv", 400),
+    "visuomotor/VisualServoGoal-v0": ("visuomotor.envs.visual_servo_goal:VisualServoGoalEnv", 400),
 }
 
 

@@ -9,7 +9,7 @@ cross a position limit is clamped to it (and terminates, below). The tag's corne
 
 **Observation** (``Dict``):
 
-* ``"observation"`` (71,) — what the policy sees, each block scaled to about [−1, 1]: measured corner pixels
+* ``"observation"`` (71,) — what the policy sees, each block scaled to about [−1, 1] (clipped to ±10): measured corner pixels
   ``((u − u₀)/(W/2), (v − v₀)/(H/2))`` (8), their error to the teach image in the same units (8), the estimated
   tag pose ``ᶜMₒ`` from the measured corners (translation / 0.5 m, θu / π; 6), the flange Jacobian ``ᵉJₑ`` (42)
   and the joints mapped to [−1, 1] by their limits (7);
@@ -54,11 +54,16 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from visuomotor._jit import jit
 from visuomotor.camera import PinholeCamera
+from visuomotor.features.point import _point_interaction
 from visuomotor.kinematics.eye_in_hand import EyeInHandController
 from visuomotor.robots import get_robot
 from visuomotor.robots.serial import manipulability_from_jacobian
-from visuomotor.servo import AdaptiveGain, FeaturesUnavailable, Measurement, Servo, make_law
+from visuomotor.servo.hdvs import _decoupled_direction
+from visuomotor.servo.ibvs import _current_direction
+from visuomotor.servo.pbvs import _pbvs_direction
+from visuomotor.servo import AdaptiveGain
 from visuomotor.spatial import inverse, pose_from_vector, thetau_from_rotation
 from visuomotor.vision import PoseEstimationError, estimate_pose
 
@@ -66,7 +71,19 @@ FloatArray = NDArray[np.float64]
 
 EXPERTS = ("ibvs", "pbvs", "hdvs")
 OBS_DIM = 8 + 8 + 6 + 42 + 7
+OBS_LIMIT = 10.0  # observation entries are clipped to ± this (nominal range ≈ ±1; terminal states may exceed it)
 _MIN_DEPTH = 0.05
+
+
+@jit
+def _expert_directions(s: FloatArray, s_star: FloatArray, Z: FloatArray, cdMc: FloatArray) -> FloatArray:
+    """Directions ``d`` (v = −λd) of IBVS (current L), PBVS and HDVS for one measurement, rows in EXPERTS order."""
+    e = (s - s_star).ravel()
+    D = np.empty((3, 6))
+    D[0] = _current_direction(s, Z, e, 1e-6)
+    D[1] = _pbvs_direction(cdMc)
+    D[2] = _decoupled_direction(_point_interaction(s, Z), cdMc, e)
+    return D
 
 
 class VisualServoConfig(BaseModel):
@@ -136,27 +153,36 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
                                     width=cfg.width, height=cfg.height)
         h = cfg.tag_size / 2
         self.points = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
-        self.cdMo = pose_from_vector(list(cfg.desired_cMo))
-        uv_star, Z = self.camera.project(self.points @ self.cdMo[:3, :3].T + self.cdMo[:3, 3])
-        if np.any(Z <= _MIN_DEPTH) or not self._inside(uv_star):
+        if not self._set_goal(pose_from_vector(list(cfg.desired_cMo))):
             raise ValueError("desired_cMo must put the whole tag in front of the camera and inside the border")
-        self.desired_pixels = uv_star
-        self.x_star_true = self.camera.pixel_to_normalized(uv_star)
         self._q_mid = 0.5 * (self.robot.q_min + self.robot.q_max)
         self._q_half = 0.5 * (self.robot.q_max - self.robot.q_min)
         self._half_wh = np.array([cfg.width / 2, cfg.height / 2])
         self._c_uv = np.array([cfg.width / 2, cfg.height / 2])
-        self._servos = [Servo(make_law(m), AdaptiveGain(*cfg.expert_gain)) for m in EXPERTS]
+        AdaptiveGain(*cfg.expert_gain)  # validates the gain triple with the servo core's messages
         self._ctrl = EyeInHandController(self.robot, self.eMc, damping=cfg.dls_damping,
                                          null_space_gain=cfg.null_space_gain, joint_limit_margin=0.0)
         self.observation_space = spaces.Dict({
-            "observation": spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32),
+            "observation": spaces.Box(-OBS_LIMIT, OBS_LIMIT, (OBS_DIM,), np.float32),
             "expert_actions": spaces.Box(-1.0, 1.0, (len(EXPERTS), self.n), np.float32),
         })
         self.action_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         self._state_ready = False
 
     # ------------------------------------------------------------------------------------------ helpers
+    def _set_goal(self, cdMo: FloatArray) -> bool:
+        """Make ``cdMo`` the goal (teach image of the true camera); ``False`` if it is not a valid goal."""
+        uv_star, Z = self.camera.project(self.points @ cdMo[:3, :3].T + cdMo[:3, 3])
+        if np.any(Z <= _MIN_DEPTH) or not self._inside(uv_star):
+            return False
+        self.cdMo = cdMo
+        self.desired_pixels = uv_star
+        self.x_star_true = self.camera.pixel_to_normalized(uv_star)
+        return True
+
+    def _sample_goal(self) -> None:
+        """Fixed goal ``desired_cMo`` (goal-conditioned subclasses draw one per episode)."""
+
     def _inside(self, uv: FloatArray) -> bool:
         c = self.cfg
         mu, mv = c.border * c.width, c.border * c.height
@@ -171,7 +197,7 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
             if manipulability_from_jacobian(self.robot.jacobian(q)) < 2 * c.min_manipulability:
                 continue
             dx, dy, dz = c.start_translation
-            t = [rng.uniform(-dx, dx), rng.uniform(-dy, dy), c.desired_cMo[2] + rng.uniform(-dz, dz)]
+            t = [rng.uniform(-dx, dx), rng.uniform(-dy, dy), self.cdMo[2, 3] + rng.uniform(-dz, dz)]
             tilt = rng.uniform(-c.start_tilt, c.start_tilt, 2)
             roll = rng.uniform(-c.start_roll, c.start_roll)
             cMo = pose_from_vector([*t, float(tilt[0]), float(tilt[1]), float(roll)])
@@ -225,30 +251,55 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         return True, ""
 
     def _experts(self) -> FloatArray:
-        """Expert joint velocities at the current state, normalized to the action frame, shape (3, 7)."""
+        """Expert joint velocities at the current state, normalized to the action frame, shape (3, 7).
+
+        The same compiled directions as :class:`~visuomotor.servo.IBVS` (current matrix),
+        :class:`~visuomotor.servo.PBVS` and :class:`~visuomotor.servo.HDVS` in one call, the adaptive gain on
+        ``‖d‖∞`` like :class:`~visuomotor.servo.Servo`, and one DLS factorization for the three twists
+        (:meth:`~visuomotor.kinematics.eye_in_hand.EyeInHandController.command_many`); a test checks this
+        against the per-law ``Servo`` path.
+        """
         Z = self.points @ self.cMo_est[2, :3] + self.cMo_est[2, 3]
-        m = Measurement(self.s, self.s_star, Z, self.Z_star, self.cMo_est, self.cdMo_est, self.points)
         out = np.zeros((len(EXPERTS), self.n))
-        for i, servo in enumerate(self._servos):
-            try:
-                v = servo.compute(m).twist
-            except (FeaturesUnavailable, np.linalg.LinAlgError):
+        if not np.all(Z > 0.0):
+            return out
+        cdMc = self.cdMo_est @ inverse(self.cMo_est)
+        D = _expert_directions(np.ascontiguousarray(self.s), np.ascontiguousarray(self.s_star), Z,
+                               np.ascontiguousarray(cdMc))
+        ok = np.isfinite(D).all(axis=1)
+        D[~ok] = 0.0
+        g0, ginf, slope = self.cfg.expert_gain
+        a_g = g0 - ginf
+        x = np.abs(D).max(axis=1)
+        lam = a_g * np.exp(-(slope / a_g) * x) + ginf if a_g >= 1e-12 else np.full(3, ginf)
+        V = -lam[:, None] * D
+        for i, cmd in enumerate(self._ctrl.command_many(self.q, V, self.cfg.dt, kinematics=self.ks)):
+            if not ok[i]:
                 continue
-            qd = self._ctrl.command(self.q, v, self.cfg.dt, kinematics=self.ks).qd
-            a = qd / self.qd_scale
+            a = cmd.qd / self.qd_scale
             peak = float(np.abs(a).max())
             out[i] = a / peak if peak > 1.0 else a
         return out
 
-    def _obs(self) -> dict[str, FloatArray]:
-        uvn = (self.uv_meas - self._c_uv) / self._half_wh
-        err = (self.uv_meas - self.desired_pixels) / self._half_wh
-        T = self.cMo_est
+    def _obs(self, terminal: bool = False) -> dict[str, FloatArray]:
+        """The observation dict; at a failed state (features may be unusable) the last estimates are used, the
+        true corners stand in for the measurement and the expert set is all zero."""
+        if terminal:
+            self.uv_meas = np.clip(self.uv_true, -2 * self.cfg.width, 3 * self.cfg.width)
+            T = self._cMo_prev if self._cMo_prev is not None else self.cdMo_est
+            self.expert_actions = np.zeros((len(EXPERTS), self.n))
+        else:
+            T = self.cMo_est
+            self.expert_actions = self._experts()
+        uvn = ((self.uv_meas - self._c_uv) / self._half_wh).ravel()
         pose = np.concatenate([T[:3, 3] / 0.5, thetau_from_rotation(T[:3, :3]) / np.pi])
         qn = (self.q - self._q_mid) / self._q_half
-        obs = np.concatenate([uvn.ravel(), err.ravel(), pose, self.ks.J_flange.ravel(), qn]).astype(np.float32)
-        self.expert_actions = self._experts()
-        return {"observation": obs, "expert_actions": self.expert_actions.astype(np.float32)}
+        return self._pack(uvn, pose, qn)
+
+    def _pack(self, uvn: FloatArray, pose: FloatArray, qn: FloatArray) -> dict[str, FloatArray]:
+        err = uvn - ((self.desired_pixels - self._c_uv) / self._half_wh).ravel()
+        obs = np.clip(np.concatenate([uvn, err, pose, self.ks.J_flange.ravel(), qn]), -OBS_LIMIT, OBS_LIMIT)
+        return {"observation": obs.astype(np.float32), "expert_actions": self.expert_actions.astype(np.float32)}
 
     def _reward(self) -> tuple[float, dict[str, float]]:
         c = self.cfg
@@ -264,6 +315,7 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
     # ------------------------------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, FloatArray], dict[str, Any]]:
         super().reset(seed=seed)
+        self._sample_goal()
         self._sample_domain()
         self._sample_start()
         self._cMo_prev = None
@@ -301,30 +353,18 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         ok, why = self._measure()
         r, parts = self._reward()
         terminated = not ok
+        hold = 1.0
         if terminated:
             self._state_ready = False
             if self.cfg.termination_penalty == "hold":
-                r += r * max(self.cfg.max_episode_steps - self.steps, 0)
-            obs = self._terminal_obs()
+                hold += max(self.cfg.max_episode_steps - self.steps, 0)
+            obs = self._obs(terminal=True)
         else:
             obs = self._obs()
+        r *= hold
         info = self._info(r, parts, why)
+        info["hold_factor"] = hold
         return obs, float(r), terminated, False, info
-
-    def _terminal_obs(self) -> dict[str, FloatArray]:
-        """Observation of a failed state (features may be unusable): last estimates, experts all zero."""
-        if not hasattr(self, "uv_meas") or self.uv_meas.shape != (4, 2):
-            self.uv_meas = self.uv_true
-        uv = np.clip(self.uv_true, -2 * self.cfg.width, 3 * self.cfg.width)
-        self.uv_meas = uv
-        uvn = (uv - self._c_uv) / self._half_wh
-        err = (uv - self.desired_pixels) / self._half_wh
-        T = self._cMo_prev if self._cMo_prev is not None else self.cdMo_est
-        pose = np.concatenate([T[:3, 3] / 0.5, thetau_from_rotation(T[:3, :3]) / np.pi])
-        qn = (self.q - self._q_mid) / self._q_half
-        obs = np.concatenate([uvn.ravel(), err.ravel(), pose, self.ks.J_flange.ravel(), qn]).astype(np.float32)
-        self.expert_actions = np.zeros((len(EXPERTS), self.n))
-        return {"observation": obs, "expert_actions": self.expert_actions.astype(np.float32)}
 
     # ------------------------------------------------------------------------------------------ evaluation helpers
     def expert_action(self, name: str) -> FloatArray:

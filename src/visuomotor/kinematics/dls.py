@@ -61,9 +61,9 @@ _MODE_CODES = {"absolute_squared": 0, "relative_to_sigma_max": 1, "variable": 2,
 
 @jit
 def _dls_and_projector(
-    J: FloatArray, x: FloatArray, damping: float, mode: int, epsilon: float, threshold: float
+    J: FloatArray, X: FloatArray, damping: float, mode: int, epsilon: float, threshold: float
 ) -> tuple[FloatArray, FloatArray, float]:
-    """One full SVD of ``J`` (m × n) → ``(J^† x, exact projector I − J⁺J, Π σᵢ)``."""
+    """One full SVD of ``J`` (m × n) → ``(J^† X, exact projector I − J⁺J, Π σᵢ)`` for ``X`` of shape (m, k)."""
     m, n = J.shape
     U, sigma, Vt = np.linalg.svd(J)
     if mode == 0:
@@ -75,27 +75,33 @@ def _dls_and_projector(
         mu = damping * damping * (1.0 - (smin / epsilon) ** 2) if smin < epsilon else 0.0
     else:
         mu = 0.0
-    Utx = U.T @ x
-    y = np.zeros(n)
+    UtX = U.T @ X
+    Y = np.zeros((n, X.shape[1]))
     P = np.eye(n)
     w = 1.0
     for k in range(m):
         w *= sigma[k]
         if mu > 0.0:
-            y += Vt[k] * (sigma[k] / (sigma[k] * sigma[k] + mu) * Utx[k])
+            Y += np.outer(Vt[k], UtX[k] * (sigma[k] / (sigma[k] * sigma[k] + mu)))
         elif sigma[k] > 1e-6 * sigma[0]:
-            y += Vt[k] * (Utx[k] / sigma[k])
+            Y += np.outer(Vt[k], UtX[k] / sigma[k])
         if sigma[k] > threshold * sigma[0]:
             P -= np.outer(Vt[k], Vt[k])
-    return y, P, w
+    return Y, P, w
 
 
 def dls_solve_and_projector(
     J: FloatArray, x: FloatArray, damping: float = 0.1, mode: DampingMode = "absolute_squared",
     epsilon: float = 0.05, threshold: float = 1e-6,
 ) -> tuple[FloatArray, FloatArray, float]:
-    """``(J^†λ x, I − J⁺J, √det(JJᵀ))`` from a single SVD (the eye-in-hand hot path; m ≤ n)."""
+    """``(J^†λ x, I − J⁺J, √det(JJᵀ))`` from a single SVD (the eye-in-hand hot path; m ≤ n).
+
+    ``x`` may be one task vector (m,) or several as the columns of an (m, k) array (one SVD for all of them).
+    """
     if mode not in _MODE_CODES:
         raise ValueError(f"damping mode must be one of {DAMPING_MODES}, got {mode!r}")
-    return _dls_and_projector(np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(x, dtype=float),
-                              float(damping), _MODE_CODES[mode], float(epsilon), float(threshold))
+    x = np.asarray(x, dtype=float)
+    X = np.ascontiguousarray(x.reshape(x.shape[0], -1))
+    Y, P, w = _dls_and_projector(np.ascontiguousarray(J, dtype=float), X, float(damping), _MODE_CODES[mode],
+                                 float(epsilon), float(threshold))
+    return (Y[:, 0] if x.ndim == 1 else Y), P, w

@@ -78,21 +78,32 @@ class EyeInHandController:
 
         ``kinematics`` may pass ``robot.kinematics(q)`` when the caller has already computed it.
         """
+        return self.command_many(q, np.asarray(v_c, dtype=float)[None, :], dt, kinematics)[0]
+
+    def command_many(self, q: FloatArray, V_c: FloatArray, dt: float, kinematics: _Kin | None = None) -> list[JointCommand]:
+        """:meth:`command` for several camera twists (rows of ``V_c``, shape (k, 6)) at the same ``q``: one SVD,
+        one manipulability gradient and one projector serve all of them (e.g. several experts' proposals)."""
         ks = self.robot.kinematics(q) if kinematics is None else kinematics
         J_e = ks.J_flange
-        qd, P_exact, w = dls_solve_and_projector(J_e, self.eVc @ v_c, self.damping, self.damping_mode)
+        QD, P_exact, w = dls_solve_and_projector(J_e, self.eVc @ np.asarray(V_c, dtype=float).T, self.damping,
+                                                 self.damping_mode)
+        Pqd0 = None
         leak = 0.0
         if self.null_space_gain > 0.0 or self.joint_limit_gain > 0.0:
             qd0 = (self.null_space_gain * manipulability_gradient_from_jacobian(ks.J_world)
-                   if self.null_space_gain > 0.0 else np.zeros_like(qd))
+                   if self.null_space_gain > 0.0 else np.zeros(J_e.shape[1]))
             if self.joint_limit_gain > 0.0:
                 qd0 += self.joint_limit_gain * joint_limit_avoidance(
                     q, self.robot.q_min, self.robot.q_max, self.joint_limit_band
                 )
             P = P_exact if self.projector == "exact" else dls_projector(J_e, self.damping)
             Pqd0 = P @ qd0
-            qd = qd + Pqd0
             leak = float(np.linalg.norm(J_e @ Pqd0))  # ‖J P q̇0‖, see visuomotor.kinematics.nullspace.leakage
-        qd, scale = _scale(qd, self.robot.qd_max)
-        qd, clamped = _enforce(q, qd, float(dt), self.robot.q_min, self.robot.q_max, self.joint_limit_margin)
-        return JointCommand(qd=qd, manipulability=w, leakage=leak, velocity_scale=scale, clamped=clamped, wMf=ks.wMf)
+        out = []
+        for i in range(QD.shape[1]):
+            qd = QD[:, i] if Pqd0 is None else QD[:, i] + Pqd0
+            qd, scale = _scale(qd, self.robot.qd_max)
+            qd, clamped = _enforce(q, qd, float(dt), self.robot.q_min, self.robot.q_max, self.joint_limit_margin)
+            out.append(JointCommand(qd=qd, manipulability=w, leakage=leak, velocity_scale=scale, clamped=clamped,
+                                    wMf=ks.wMf))
+        return out

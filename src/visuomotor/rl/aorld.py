@@ -177,22 +177,34 @@ class AORLDTD3(TD3):
         if self.variant == "none":
             return a
         P_t = next_obs[EXPERT_KEY]
+        valid = ~th.isnan(P_t).any(dim=2).any(dim=1)  # HER-relabelled samples carry no valid bounds
+        if not bool(valid.any()):
+            return a
+        out = a.clone()
         if self.variant in ("cl", "hl", "filter"):
-            lo, hi = P_t.min(dim=1).values, P_t.max(dim=1).values
-            return th.minimum(th.maximum(a, lo), hi).clamp(-1, 1)
-        proj = self._project(a.cpu().numpy().astype(float), P_t.cpu().numpy().astype(float))
-        return th.as_tensor(proj, dtype=a.dtype, device=a.device).clamp(-1, 1)
+            P_v = P_t[valid]
+            lo, hi = P_v.min(dim=1).values, P_v.max(dim=1).values
+            out[valid] = th.minimum(th.maximum(a[valid], lo), hi).clamp(-1, 1)
+            return out
+        proj = self._project(a[valid].cpu().numpy().astype(float), P_t[valid].cpu().numpy().astype(float))
+        out[valid] = th.as_tensor(proj, dtype=a.dtype, device=a.device).clamp(-1, 1)
+        return out
 
     def _penalty(self, pi: th.Tensor, obs: Any) -> th.Tensor | None:
         if self.variant not in ("cl", "hl"):
             return None
         P = obs[EXPERT_KEY]
+        valid = ~th.isnan(P).any(dim=2).any(dim=1)  # HER-relabelled samples carry no valid bounds
+        if not bool(valid.any()):
+            return pi.sum() * 0.0
+        P, pv = P[valid], pi[valid]
         if self.variant == "cl":
             lo, hi = P.min(dim=1).values, P.max(dim=1).values
-            return (F.relu(pi - hi) ** 2 + F.relu(lo - pi) ** 2).sum(dim=1).mean()
-        target = hull.project_onto_hull(pi.detach().cpu().numpy().astype(float), P.cpu().numpy().astype(float))
-        target_t = th.as_tensor(target, dtype=pi.dtype, device=pi.device)
-        return ((pi - target_t) ** 2).sum(dim=1).mean()
+            per = (F.relu(pv - hi) ** 2 + F.relu(lo - pv) ** 2).sum(dim=1)
+        else:
+            target = hull.project_onto_hull(pv.detach().cpu().numpy().astype(float), P.cpu().numpy().astype(float))
+            per = ((pv - th.as_tensor(target, dtype=pi.dtype, device=pi.device)) ** 2).sum(dim=1)
+        return per.sum() / pi.shape[0]
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """SB3 2.9 ``TD3.train`` with the AORLD target action and actor loss (two marked edits)."""

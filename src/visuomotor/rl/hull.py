@@ -36,20 +36,20 @@ FloatArray = NDArray[np.float64]
 MAX_EXPERTS = 8
 
 
-def _as_points(P: ArrayLike) -> FloatArray:
+def _as_points(P: ArrayLike, max_k: int = MAX_EXPERTS) -> FloatArray:
     P = np.asarray(P, dtype=float)
     if P.ndim < 2:
         raise ValueError(f"expert actions must have shape (..., K, n), got {P.shape}")
-    if not 1 <= P.shape[-2] <= MAX_EXPERTS:
-        raise ValueError(f"number of expert actions K must be within [1, {MAX_EXPERTS}], got {P.shape[-2]}")
+    if not 1 <= P.shape[-2] <= max_k:
+        raise ValueError(f"number of expert actions K must be within [1, {max_k}], got {P.shape[-2]}")
     if not np.all(np.isfinite(P)):
         raise ValueError("expert actions must be finite")
     return P
 
 
 def box_bounds(P: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Per-dimension ``(lo, hi)`` of the expert actions, shapes ``(…, n)`` (eqs. 3.12–3.14)."""
-    P = _as_points(P)
+    """Per-dimension ``(lo, hi)`` of the expert actions, shapes ``(…, n)`` (eqs. 3.12–3.14); any ``K``."""
+    P = _as_points(P, max_k=10**9)
     return P.min(axis=-2), P.max(axis=-2)
 
 

@@ -10,17 +10,19 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 
 class ObservationOnlyExtractor(BaseFeaturesExtractor):
-    """Feeds only the ``"observation"`` key of a Dict observation to the networks: the policy and critics never
-    see ``"expert_actions"``, which exist for the bound computations only."""
+    """Feeds only the ``"observation"`` key of a Dict observation (plus ``"desired_goal"`` when the space has one,
+    i.e. goal-conditioned envs) to the networks: the policy and critics never see ``"expert_actions"``, which
+    exist for the bound computations only."""
 
     def __init__(self, observation_space: gym.spaces.Dict, key: str = "observation") -> None:
         if not isinstance(observation_space, gym.spaces.Dict) or key not in observation_space.spaces:
             raise ValueError(f"ObservationOnlyExtractor needs a Dict observation space with key {key!r}")
-        super().__init__(observation_space, int(np.prod(observation_space[key].shape)))
-        self.key = key
+        keys = [key] + (["desired_goal"] if "desired_goal" in observation_space.spaces else [])
+        super().__init__(observation_space, int(sum(np.prod(observation_space[k].shape) for k in keys)))
+        self.keys = keys
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:  # type: ignore[override]
-        return th.flatten(observations[self.key], start_dim=1)
+        return th.cat([th.flatten(observations[k], start_dim=1) for k in self.keys], dim=1)
 
 
 class DecayingOrnsteinUhlenbeckNoise(ActionNoise):

@@ -79,6 +79,8 @@ class TrainConfig(BaseModel):
     threshold: float | None = Field(None, description="moving-average episode return that counts as 'learned'")
     window: int = Field(20, ge=1, le=10_000, description="episodes in the moving average")
     stop_at_threshold: bool = False
+    her: bool = Field(False, description="hindsight relabelling on VisualServoGoal-v0 (stale bounds masked)")
+    her_n_sampled_goal: int = Field(4, ge=1, le=64)
     checkpoint_every: int = Field(5000, ge=100, le=100_000_000)
     torch_threads: int = Field(1, ge=1, le=256)
     tensorboard: bool = False
@@ -87,11 +89,16 @@ class TrainConfig(BaseModel):
     def _check(self) -> "TrainConfig":
         if self.variant not in RUN_VARIANTS:
             raise ValueError(f"variant must be one of {RUN_VARIANTS}, got {self.variant!r}")
+        if self.her and self.variant == "residual":
+            raise ValueError("her=True does not combine with variant 'residual' (its prior follows the episode's goal)")
         if self.net_arch is not None and (not self.net_arch or any(not 1 <= h <= 4096 for h in self.net_arch)):
             raise ValueError(f"net_arch must be a non-empty list of layer widths within [1, 4096], got {self.net_arch}")
         from visuomotor.envs.visual_servo import VisualServoConfig
 
-        VisualServoConfig(**self.env)  # validate the env overrides now, with their own messages
+        env_cfg = VisualServoConfig(**self.env)  # validate the env overrides now, with their own messages
+        if self.her and self.resolved()["learning_starts"] <= env_cfg.max_episode_steps:
+            raise ValueError(f"with her=True learning_starts must exceed one episode ({env_cfg.max_episode_steps} "
+                             "steps): HER samples goals from finished episodes")
         return self
 
     def resolved(self) -> dict[str, Any]:
@@ -111,7 +118,7 @@ def make_env(cfg: TrainConfig, monitor_path: str | Path | None = None, append: b
 
     import visuomotor.envs  # noqa: F401  (registration)
 
-    env = gym.make("visuomotor/VisualServo-v0", config=cfg.env)
+    env = gym.make("visuomotor/VisualServoGoal-v0" if cfg.her else "visuomotor/VisualServo-v0", config=cfg.env)
     if cfg.variant == "residual":
         from visuomotor.rl.residual import ResidualExpertWrapper
 
@@ -144,6 +151,12 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
         variant="none" if cfg.variant == "residual" else cfg.variant, penalty_coef=cfg.penalty_coef,
         hp_mode=cfg.hp_mode, random_warmup=cfg.variant != "residual",
     )
+    if cfg.her:
+        from visuomotor.rl.her import AORLDHerReplayBuffer
+
+        kwargs["replay_buffer_class"] = AORLDHerReplayBuffer
+        kwargs["replay_buffer_kwargs"] = {"n_sampled_goal": cfg.her_n_sampled_goal, "goal_selection_strategy": "future",
+                                          "copy_info_dict": True}
     if cfg.algo == "ddpg":
         kwargs.update(aorld_ddpg_kwargs())
         kwargs["policy_kwargs"]["n_critics"] = 1
@@ -283,7 +296,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
         prior = _truncate_monitor(monitor_csv, done)
         env = make_env(cfg, monitor_csv, append=True)
         model = AORLDTD3.load(run_dir / "checkpoints" / "model.zip", env=env, device="cpu")
-        model.load_replay_buffer(run_dir / "checkpoints" / "replay_buffer.pkl")
+        model.load_replay_buffer(run_dir / "checkpoints" / "replay_buffer.pkl")  # (HER: re-attaches the env)
         import torch as th
 
         th.set_num_threads(cfg.torch_threads)

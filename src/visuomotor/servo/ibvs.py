@@ -16,8 +16,12 @@ from __future__ import annotations
 from typing import Literal
 
 
+import numpy as np
+
+from visuomotor._jit import jit
 from visuomotor.features import point_interaction
-from visuomotor.servo.base import ControlLaw, FloatArray, Measurement, pinv
+from visuomotor.features.point import _point_interaction
+from visuomotor.servo.base import ControlLaw, FloatArray, Measurement, _pinv, pinv
 
 Interaction = Literal["current", "desired", "mean"]
 INTERACTIONS: tuple[str, ...] = ("current", "desired", "mean")
@@ -32,6 +36,12 @@ def interaction_matrix(m: Measurement, interaction: Interaction) -> FloatArray:
     if interaction == "mean":
         return 0.5 * (point_interaction(m.s, m.Z) + point_interaction(m.s_star, m.Z_star))
     raise ValueError(f"interaction must be one of {INTERACTIONS}, got {interaction!r}")
+
+
+@jit
+def _current_direction(s: FloatArray, Z: FloatArray, e: FloatArray, threshold: float) -> FloatArray:
+    """``L(s, Z)⁺ e`` with the current point interaction matrix (the IBVS direction)."""
+    return _pinv(_point_interaction(s, Z), threshold) @ e
 
 
 class IBVS(ControlLaw):
@@ -59,4 +69,7 @@ class IBVS(ControlLaw):
                 self._cache_key = key
             assert self._cache_Lp is not None
             return self._cache_Lp @ e
+        if self.interaction == "current":
+            return _current_direction(np.ascontiguousarray(m.s, dtype=float), np.ascontiguousarray(m.Z, dtype=float),
+                                      np.ascontiguousarray(e, dtype=float), float(self.pinv_threshold))
         return pinv(interaction_matrix(m, self.interaction), self.pinv_threshold) @ e

@@ -17,9 +17,12 @@ from typing import Literal
 
 import numpy as np
 
+from visuomotor._jit import jit
 from visuomotor.features import L_omega, translation_interaction
+from visuomotor.features.thetau import _L_omega
 from visuomotor.servo.base import ControlLaw, FloatArray, Measurement
 from visuomotor.spatial import inverse, thetau_from_rotation
+from visuomotor.spatial.transforms import _thetau
 
 
 def pose_error(cdMc: FloatArray) -> FloatArray:
@@ -33,6 +36,20 @@ def pose_interaction(cdMc: FloatArray, thetau: FloatArray) -> FloatArray:
     L[:3, :3] = cdMc[:3, :3]
     L[3:, 3:] = L_omega(thetau)
     return L
+
+
+@jit
+def _pbvs_direction(cdMc: FloatArray) -> FloatArray:
+    """``L_P⁻¹ e_p`` for ``e_p = (c*t_c, θu(c*Rc))`` and ``L_P = blockdiag(c*Rc, L_ω)`` (the PBVS direction)."""
+    R = cdMc[:3, :3].copy()
+    w = _thetau(R)
+    e_p = np.empty(6)
+    e_p[:3] = cdMc[:3, 3]
+    e_p[3:] = w
+    L = np.zeros((6, 6))
+    L[:3, :3] = R
+    L[3:, 3:] = _L_omega(w)
+    return np.linalg.solve(L, e_p)
 
 
 class PBVS(ControlLaw):
@@ -55,7 +72,7 @@ class PBVS(ControlLaw):
     def direction(self, m: Measurement, e: FloatArray) -> FloatArray:
         cdMc = m.cdMc()
         if self.translation == "cdMc":
-            L = pose_interaction(cdMc, e[3:])
+            return _pbvs_direction(np.ascontiguousarray(cdMc, dtype=float))
         else:
             L = np.vstack([translation_interaction(inverse(cdMc), "cMcd"), np.zeros((3, 6))])
             L[3:, 3:] = L_omega(e[3:])
