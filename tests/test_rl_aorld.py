@@ -46,7 +46,7 @@ def test_each_variant_trains_with_finite_losses(variant: str) -> None:
     if variant in ("hp", "hf"):  # executed (stored) actions lie in the expert hull of their state
         valid = np.abs(P).sum(axis=(1, 2)) > 0
         assert hull.in_hull(a[valid].astype(float), P[valid], tol=1e-5).all()
-    if variant == "filter":
+    if variant in ("filter", "cl", "hl"):  # executed actions clipped to the expert box (CL/HL: execute_in_bounds)
         lo, hi = P.min(axis=1), P.max(axis=1)
         assert np.all(a >= lo - 1e-6) and np.all(a <= hi + 1e-6)
     if variant == "cl":  # warm-up samples inside the expert box
@@ -87,12 +87,15 @@ def test_penalties_vanish_inside_and_grow_outside() -> None:
     assert model._penalty(th.as_tensor((lo + hi) / 2, dtype=th.float32), obs).item() == 0.0
 
 
-@pytest.mark.parametrize("variant", ["none", "hl", "hp"])
+@pytest.mark.parametrize("variant", ["none", "cl", "hl", "hf", "hp", "filter", "residual"])
 def test_save_load_round_trip(variant: str, tmp_path: Path) -> None:
     model = _trained(variant, steps=120)
     model.save(tmp_path / "m.zip")
+    model.save_replay_buffer(tmp_path / "rb.pkl")
     loaded = AORLDTD3.load(tmp_path / "m.zip", device="cpu")
-    assert loaded.variant == variant and loaded.penalty_coef == model.penalty_coef
+    assert loaded.variant == model.variant and loaded.penalty_coef == model.penalty_coef
+    loaded.load_replay_buffer(tmp_path / "rb.pkl")
+    assert loaded.replay_buffer.size() == model.replay_buffer.size()
     env = make_env(TrainConfig(variant=variant))
     obs, _ = env.reset(seed=0)
     np.testing.assert_allclose(model.bounded_predict(obs), loaded.bounded_predict(obs), atol=1e-6)

@@ -38,16 +38,32 @@ def test_resume_continues_from_the_checkpoint_with_its_replay_buffer(tmp_path: P
 
 
 def test_threshold_is_recorded_when_the_moving_average_reaches_it(tmp_path: Path) -> None:
-    cfg = TrainConfig(variant="hp", total_timesteps=500, threshold=-1e9, window=1, stop_at_threshold=True, **SMALL)
+    cfg = TrainConfig(variant="hp", total_timesteps=500, threshold=-1e9, threshold_on="train", window=1,
+                      stop_at_threshold=True, eval_every=0, **SMALL)
     s = train(cfg, tmp_path / "r", progress=False)
     hit = s["threshold_hit"]
     assert hit is not None and hit["episodes"] == 1 and hit["timesteps"] <= 400
     assert s["timesteps"] < 500  # stopped at the threshold
 
 
+def test_periodic_evaluation_and_its_threshold(tmp_path: Path) -> None:
+    from visuomotor.rl.train import read_evaluations
+
+    cfg = TrainConfig(variant="hp", total_timesteps=400, eval_every=200, eval_episodes=2, threshold=0.0, **SMALL)
+    s = train(cfg, tmp_path / "r", progress=False)
+    rows = read_evaluations(tmp_path / "r" / "evaluations.csv")
+    assert [r["timesteps"] for r in rows] == [0, 200, 400]
+    assert all(np.isfinite(r["mean_return"]) for r in rows)
+    # a return threshold of 0 is out of reach (r1 < 0 away from the goal) unless an evaluation reached it
+    assert (s["threshold_hit"] is None) == all(r["mean_return"] < 0.0 for r in rows)
+    assert s["last_eval_return"] == pytest.approx(rows[-1]["mean_return"], abs=1e-5)
+    with pytest.raises(ValueError, match="eval_every"):
+        TrainConfig(threshold=-1.0, eval_every=0)
+
+
 def test_cli_train_evaluate_sweep_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     run = tmp_path / "hl"
-    assert main(["train", "vs", "--variant", "hl", "--steps", "300", "--out", str(run), "--no-progress",
+    assert main(["train", "vs", "--variant", "hl", "--steps", "850", "--out", str(run), "--no-progress",
                  "--set", json.dumps(SMALL)]) == 0
     assert (run / "model.zip").exists() and (run / "progress" / "progress.csv").exists()
     ev = tmp_path / "eval"
@@ -56,12 +72,14 @@ def test_cli_train_evaluate_sweep_round_trip(tmp_path: Path, capsys: pytest.Capt
     assert set(res) == {"ibvs", "pbvs", "hdvs", "hl"}
     assert all(np.isfinite(v["summary"]["return"]["mean"]) for v in res.values())
     assert (ev / "report.html").exists() and (ev / "figures" / "first_start.png").exists()
+    assert (ev / "figures" / "training_curves.png").exists()
     sw = tmp_path / "sweep"
     assert main(["sweep", "vs", "--variants", "none", "hp", "--seeds", "0", "--steps", "250", "--eval-episodes", "1",
-                 "--set", json.dumps(SMALL), "--out", str(sw), "--no-progress"]) == 0
+                 "--set", json.dumps({**SMALL, "eval_episodes": 2}), "--out", str(sw), "--no-progress"]) == 0
     data = json.loads((sw / "sweep.json").read_text())
     assert set(data["aggregate"]["variants"]) == {"none", "hp"}
-    assert data["threshold"] == pytest.approx(max(e["return"]["mean"] for e in data["experts"].values()))
+    assert data["threshold"] == pytest.approx(max(data["expert_threshold_returns"].values()))
+    assert data["periodic_eval_seeds"] == [200_000, 200_001]
     md = (sw / "report.md").read_text()
     assert "steps to threshold" in md.lower() and (sw / "figures" / "training_curves.png").exists()
     assert main(["train", "vs", "--variant", "hl", "--steps", "0", "--out", str(tmp_path / "x")]) == 2
@@ -72,7 +90,7 @@ def test_sweep_on_ray_when_installed(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     from visuomotor.rl.sweep import SweepConfig, run_sweep
 
-    cfg = SweepConfig(variants=["hp"], seeds=[0, 1], total_timesteps=200, train=SMALL, eval_seeds=[5],
+    cfg = SweepConfig(variants=["hp"], seeds=[0, 1], total_timesteps=200, train={**SMALL, "eval_episodes": 1}, eval_seeds=[5],
                       backend="ray", workers=2)
     data = run_sweep(cfg, tmp_path, progress=False)
     assert data["aggregate"]["variants"]["hp"]["runs"] == 2

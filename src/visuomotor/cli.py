@@ -324,7 +324,7 @@ def _cmd_evaluate_vs(args: argparse.Namespace) -> int:
     res = evaluate(methods, seeds, keep_traces=1)
     out = Path(args.out)
     write_json_atomic(out / "evaluation.json", res)
-    write_eval_report(res, out)
+    write_eval_report(res, out, runs={Path(r).name: r for r in args.runs})
     for k, v in res.items():
         s = v["summary"]
         print(f"{k:>24}: avg reward {s['return']['mean']:9.1f}  2-D RMSE {s['rmse_2d_px']['mean']:6.2f} px  "

@@ -86,6 +86,12 @@ def _expert_directions(s: FloatArray, s_star: FloatArray, Z: FloatArray, cdMc: F
     return D
 
 
+def _angle(Ra: FloatArray, Rb: FloatArray) -> float:
+    """Rotation angle ‖θu‖ of ``Ra Rbᵀ`` (rad), from the trace."""
+    c = 0.5 * (float(np.einsum("ij,ij->", Ra, Rb)) - 1.0)
+    return float(np.arccos(min(1.0, max(-1.0, c))))
+
+
 class VisualServoConfig(BaseModel):
     """Parameters of :class:`VisualServoEnv` (validated; unknown keys are errors)."""
 
@@ -333,7 +339,7 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
             "pixel_error_rms": float(np.sqrt(np.mean(e_px**2))),
             "manipulability": float(self.w),
             "camera_position_error": float(np.linalg.norm(self.cMo[:3, 3] - self.cdMo[:3, 3])),
-            "camera_rotation_error": float(np.linalg.norm(thetau_from_rotation(self.cdMo[:3, :3] @ self.cMo[:3, :3].T))),
+            "camera_rotation_error": _angle(self.cdMo[:3, :3], self.cMo[:3, :3]),
             "termination": why,
             **{k: float(v) for k, v in parts.items()},
         }

@@ -12,8 +12,8 @@ Variants (``variant=``); ``B(s) = [lo, hi]`` is the expert box, ``H(s) = conv{a_
 variant     executed action (buffer stores it)   target action a′(s′)           actor loss
 =========== ==================================== ============================== =================================
 ``none``    π(s)+ε (plain TD3)                   clip(π′(s′)+ε̃, −1, 1)          −Q₁(s, π(s))
-``cl``      π(s)+ε                               clip(π′(s′)+ε̃, B(s′))          −Q̂₁ + β Σ relu(π−hi)²+relu(lo−π)²
-``hl``      π(s)+ε                               clip(π′(s′)+ε̃, B(s′))          −Q̂₁ + β ‖π − proj_H(π)‖²
+``cl``      clip(π(s)+ε, B(s))                   clip(π′(s′)+ε̃, B(s′))          −Q̂₁ + β Σ relu(π−hi)²+relu(lo−π)²
+``hl``      clip(π(s)+ε, B(s))                   clip(π′(s′)+ε̃, B(s′))          −Q̂₁ + β ‖π − proj_H(π)‖²
 ``hf``      π(s)+ε, noise resampled until in H   proj_H(s′)(π′(s′)+ε̃)           −Q₁ (standard)
             (``max_tries``, then projected)
 ``hp``      proj_H(s)(π(s)+ε) (exact QP)         proj_H(s′)(π′(s′)+ε̃)           −Q₁ (standard)
@@ -26,6 +26,9 @@ Notes on the deviations from the printed algorithms (errata A7–A9):
   actions — so they differ only by their "modified loss", which the thesis does not define. Here: CL penalizes
   leaving the box, HL the squared distance to the hull (Danskin: its gradient is ``2(π − proj_H(π))``). With
   ``Q̂₁ = Q₁ / mean|Q₁|`` (TD3+BC-style normalization, detached) ``β`` does not depend on the reward scale.
+* Executed CL/HL actions are clipped to the same box as the targets (Algorithms 4–5: "sample actions inside
+  the hull/hypercube using the TD3 policy"), so the critic learns the values of the actions the clipped target
+  policy takes; ``execute_in_bounds=False`` executes π(s)+ε unclipped (the loss alone bounds the policy).
 * The hull of 3 experts in 7-D is a triangle; it is handled in V-form by :mod:`visuomotor.rl.hull` (no Qhull).
 * HP uses the exact Euclidean projection; ``hp_mode="legacy_alg7"`` reproduces Algorithm 7 (not a projection).
 * Warm-up (before ``learning_starts``): ``none`` samples the whole action box like SB3; bounded variants sample
@@ -69,13 +72,18 @@ class AORLDTD3(TD3):
         max_tries: HF resampling attempts before falling back to the projection.
         hp_mode: ``"exact"`` projection or the thesis' ``"legacy_alg7"``.
         normalize_q: divide the Q term of the CL/HL actor loss by ``mean|Q₁|`` (detached).
+        execute_in_bounds: clip executed CL/HL actions to the expert box (default) or not.
+        actor_burn_in: environment steps after ``learning_starts`` during which only the critics learn (the
+            "burn-in" of residual policy learning, Silver et al. 2018: an untrained critic would otherwise drag a
+            zero-initialized residual away from the expert).
         random_warmup: ``False`` acts with the policy (+ noise) during warm-up too (residual learning, where a
             zero-initialized actor means "follow the expert").
     """
 
     def __init__(self, *args: Any, variant: Variant = "none", penalty_coef: float = 2.5, max_tries: int = 10,
                  hp_mode: Literal["exact", "legacy_alg7"] = "exact", normalize_q: bool = True,
-                 random_warmup: bool = True, **kwargs: Any) -> None:
+                 random_warmup: bool = True, execute_in_bounds: bool = True, actor_burn_in: int = 0,
+                 **kwargs: Any) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
         if not (np.isfinite(penalty_coef) and penalty_coef >= 0.0):
@@ -90,6 +98,10 @@ class AORLDTD3(TD3):
         self.hp_mode = hp_mode
         self.normalize_q = bool(normalize_q)
         self.random_warmup = bool(random_warmup)
+        self.execute_in_bounds = bool(execute_in_bounds)
+        if not 0 <= int(actor_burn_in) <= 10**9:
+            raise ValueError(f"actor_burn_in must be ≥ 0 steps, got {actor_burn_in}")
+        self.actor_burn_in = int(actor_burn_in)
         self.bound_stats = {"violations": 0, "projected": 0, "resampled": 0, "actions": 0}
         super().__init__(*args, **kwargs)
         if variant != "none":
@@ -148,22 +160,26 @@ class AORLDTD3(TD3):
             if not inside.all():
                 a = np.where(inside[:, None], a, self._project(a, P))
                 self.bound_stats["projected"] += int((~inside).sum())
-        else:  # cl / hl: executed as proposed, the loss shapes it
-            self.bound_stats["violations"] += int((hull.box_violation(a, lo, hi) > 1e-12).sum())
+        else:  # cl / hl: the loss shapes the policy; the executed action is clipped to the box by default
+            outside = hull.box_violation(a, lo, hi) > 1e-12
+            self.bound_stats["violations"] += int(outside.sum())
+            if self.execute_in_bounds:
+                a = np.clip(a, lo, hi)
+                self.bound_stats["projected"] += int(outside.sum())
         a = a.astype(np.float32)
         return self.policy.unscale_action(a), a
 
     def bounded_predict(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         """Deterministic deployed action: the actor's output with the variant's execution rule and no noise —
-        ``hp``/``hf`` project onto the expert hull (HF's fallback for a mean outside it), ``filter`` clips to the
-        expert box; ``none``/``cl``/``hl`` return the actor's output (their loss, not a filter, bounds it)."""
+        ``hp``/``hf`` project onto the expert hull (HF's fallback for a mean outside it), ``filter`` and (with
+        ``execute_in_bounds``) ``cl``/``hl`` clip to the expert box; ``none`` returns the actor's output."""
         a, _ = self.predict(observation, deterministic=True)
-        if self.variant not in ("hf", "hp", "filter"):
+        if self.variant not in ("hf", "hp", "filter") and not (self.variant in ("cl", "hl") and self.execute_in_bounds):
             return a
         single = np.asarray(a).ndim == 1
         a2 = np.atleast_2d(self.policy.scale_action(np.asarray(a, dtype=np.float32)))
         P = np.asarray(observation[EXPERT_KEY], dtype=float).reshape(a2.shape[0], *self.observation_space[EXPERT_KEY].shape)  # type: ignore[index]
-        if self.variant == "filter":
+        if self.variant in ("filter", "cl", "hl"):
             out = np.clip(a2, P.min(axis=1), P.max(axis=1))
         else:
             out = self._project(a2.astype(float), P)
@@ -227,7 +243,7 @@ class AORLDTD3(TD3):
             self.critic.optimizer.zero_grad()
             critic_loss.backward()
             self.critic.optimizer.step()
-            if self._n_updates % self.policy_delay == 0:
+            if self._n_updates % self.policy_delay == 0 and self.num_timesteps >= self.learning_starts + self.actor_burn_in:
                 pi = self.actor(replay_data.observations)
                 q = self.critic.q1_forward(replay_data.observations, pi)
                 penalty = self._penalty(pi, replay_data.observations)  # edit 2

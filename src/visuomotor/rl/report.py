@@ -95,6 +95,36 @@ def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
     fig.tight_layout()
     fig.savefig(fig_dir / "training_curves.png", dpi=110)
     plt.close(fig)
+    # periodic deterministic evaluation
+    from visuomotor.rl.train import read_evaluations
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    drawn = False
+    for v in cfg["variants"]:
+        ys = []
+        for name, res in data["runs"].items():
+            if res["summary"]["variant"] != v:
+                continue
+            rows = read_evaluations(out / "runs" / name / "evaluations.csv")
+            if rows:
+                ys.append(np.interp(grid, [r["timesteps"] for r in rows], [r["mean_return"] for r in rows]))
+        if ys:
+            Y = np.array(ys)
+            ax.plot(grid, np.median(Y, axis=0), color=COLORS.get(v), label=f"{NAMES.get(v, v)} (median of {len(ys)})")
+            ax.fill_between(grid, Y.min(axis=0), Y.max(axis=0), color=COLORS.get(v), alpha=0.12)
+            drawn = True
+    for k, r in data.get("expert_threshold_returns", {}).items():
+        ax.axhline(r, color=COLORS.get(k), ls=":", lw=1, label=f"{NAMES.get(k, k)} (same starts)")
+    ax.axhline(thr, color="k", ls="--", lw=1, label=f"threshold {thr:.0f}")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("deterministic evaluation return")
+    ax.set_ylim(min(thr * 4, thr - 500) if thr < 0 else None, max(0.0, thr + 0.5 * abs(thr)))
+    ax.grid(alpha=0.3)
+    if drawn:
+        ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(fig_dir / "eval_curves.png", dpi=110)
+    plt.close(fig)
     # steps to threshold
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for i, v in enumerate(cfg["variants"]):
@@ -139,22 +169,28 @@ def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
         med = "> budget" if m is None or not np.isfinite(m) else f"{m:.0f}"
         ci = "—" if lo_ci is None else f"[{_fmt(lo_ci, '.0f') if np.isfinite(lo_ci) else '> budget'}, {_fmt(hi_ci, '.0f') if np.isfinite(hi_ci) else '> budget'}]"
         rows.append([NAMES.get(v, v), f"{d['reached']}/{d['runs']}", med, ci, _fmt(d["eval_return_mean"], ".1f"),
-                     str(d["eval_failures"]), _fmt(d["wall_s_mean"], ".0f")])
+                     "yes" if d.get("beats_hdvs_on_eval") else "no", str(d["eval_failures"]), _fmt(d["wall_s_mean"], ".0f")])
     hp = data["runs"][next(iter(data["runs"]))]["summary"]["hyperparameters"] if data["runs"] else {}
     blocks = [
         Heading("AORLD sweep: expert-bounded TD3 on VisualServo-v0", 1),
         Para(f"{len(cfg['variants'])} variants × {len(cfg['seeds'])} seeds, {budget} environment steps each, "
              f"algorithm {cfg['algo'].upper()}, preset `{cfg['preset']}`; evaluation on {len(cfg['eval_seeds'])} fixed "
-             f"starts. Threshold = best expert's mean return on those starts ({agg['best_expert'].upper()}, {thr:.1f}); "
-             f"a run reaches it when the moving average of {cfg['window']} training episodes first does. "
+             f"starts. Threshold = {thr:.1f}, the best expert's mean return on the runs' periodic-evaluation starts "
+             f"({', '.join(f'{k.upper()} {v:.1f}' for k, v in data.get('expert_threshold_returns', {}).items())}); "
+             f"a run reaches it when its periodic deterministic evaluation first does "
+             f"(threshold on `{data.get('threshold_on', 'train')}`). "
              f"Sweep wall time {data['wall_s']:.0f} s with backend `{cfg['backend']}`."),
         Heading("Headline: steps to threshold"),
-        Table(["variant", "reached", "median steps", "95 % CI (bootstrap)", "eval. avg. reward", "eval. failures",
-               "wall s/run"], rows),
+        Table(["variant", "reached", "median steps", "95 % CI (bootstrap)", "final eval. avg. reward",
+               "beats HDVS", "eval. failures", "wall s/run"], rows),
         Para(agg.get("reduction_note", ""), "note"),
         Image("figures/steps_to_threshold.png", "Steps to threshold per seed; △ = not reached within the budget."),
-        Heading("Training curves"),
-        Image("figures/training_curves.png", "Moving-average training return (median over seeds, band = min–max)."),
+        Heading("Learning curves"),
+        Image("figures/eval_curves.png", "Periodic deterministic evaluation (deployed action rule, no exploration "
+              "noise) on fixed starts; the experts' returns on the same starts are dotted. Median over seeds, band = "
+              "min–max."),
+        Image("figures/training_curves.png", "Moving-average training return (exploration noise included; median over "
+              "seeds, band = min–max)."),
         Heading("Evaluation against the experts (Table 3.2, Figs. 3.13–3.15)"),
         metrics_table(eval_sum, "Means over the evaluation starts (trained variants: pooled over seeds)."),
         Image("figures/evaluation.png", ""),
@@ -178,7 +214,10 @@ def _pool(evals: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def write_eval_report(results: dict[str, Any], out: str | Path, title: str = "Visual-servoing evaluation") -> None:
+def write_eval_report(results: dict[str, Any], out: str | Path, title: str = "Visual-servoing evaluation",
+                      runs: dict[str, str | Path] | None = None, window: int = 20) -> None:
+    """Table 3.2-style metrics of every method, the first start's error/manipulability traces and, for trained
+    runs (``runs``: name → run folder), their training curves (Fig. 3.8/3.12 style)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -207,5 +246,28 @@ def write_eval_report(results: dict[str, Any], out: str | Path, title: str = "Vi
     blocks = [Heading(title, 1), Para(f"{n} evaluation starts, identical for every method."),
               metrics_table(summaries, "Means over the starts."),
               Image("figures/first_start.png", "First start: image error and manipulability (cf. Figs. 3.9, 3.11).")]
+    if runs:
+        from visuomotor.rl.train import read_monitor
+
+        fig, ax = plt.subplots(figsize=(8, 4))
+        drawn = False
+        for name, folder in runs.items():
+            eps = read_monitor(Path(folder) / "monitor.csv")
+            if eps:
+                ax.plot([e["steps"] for e in eps], _moving(np.array([e["r"] for e in eps]), window), label=name)
+                drawn = True
+        best = max(summaries[k]["return"]["mean"] for k in summaries if k in NAMES and k in ("ibvs", "pbvs", "hdvs")) \
+            if any(k in summaries for k in ("ibvs", "pbvs", "hdvs")) else None
+        if best is not None:
+            ax.axhline(best, color="k", ls="--", lw=1, label="best expert (evaluation)")
+        ax.set_xlabel("environment steps")
+        ax.set_ylabel(f"moving-average return ({window} episodes)")
+        ax.grid(alpha=0.3)
+        if drawn:
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            fig.savefig(out / "figures" / "training_curves.png", dpi=110)
+            blocks += [Heading("Training curves"), Image("figures/training_curves.png", "")]
+        plt.close(fig)
     write_text_atomic(out / "report.md", render_markdown(blocks))
     write_text_atomic(out / "report.html", render_html(blocks, title))

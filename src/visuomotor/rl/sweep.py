@@ -2,10 +2,12 @@ r"""Grids of AORLD training runs (variants × seeds) and the headline steps-to-t
 
 ``run_sweep`` (CLI ``visuomotor sweep vs``):
 
-1. evaluates the three experts on the evaluation starts; unless a threshold is given, the threshold is the best
-   expert's mean episode return there ("as good as the best classical controller");
-2. trains every (variant, seed) run with that threshold recorded (moving average over ``window`` training
-   episodes first reaching it), then evaluates the final policy on the same starts — each run is one task for
+1. evaluates the three experts; unless a threshold is given, the threshold is the best expert's mean episode
+   return on the runs' periodic-evaluation starts ("as good as the best classical controller");
+2. trains every (variant, seed) run; a run reaches the threshold when its periodic deterministic evaluation
+   (``eval_every`` steps, ``eval_episodes`` fixed starts, the deployed action rule, no exploration noise) first
+   does — the training moving average (noisy actions) is recorded too. Then the final policy is evaluated on
+   ``eval_seeds``, other starts than the periodic ones — each run is one task for
    the chosen backend: ``sequential`` (in process), ``processes`` (a local process pool) or ``ray``
    (``ray.remote`` tasks on a local instance, or an existing cluster with ``ray_address``). Ray stays
    optional: nothing imports it unless that backend is chosen;
@@ -128,6 +130,8 @@ def aggregate(cfg: SweepConfig, results: dict[str, dict[str, Any]], experts: dic
     best_expert = max(experts, key=lambda k: experts[k]["return"]["mean"])
     out["best_expert"] = best_expert
     out["best_expert_return"] = experts[best_expert]["return"]["mean"]
+    for v, d in per_variant.items():  # does the trained policy beat HDVS on the final evaluation starts?
+        d["beats_hdvs_on_eval"] = d["eval_return_mean"] is not None and d["eval_return_mean"] > experts["hdvs"]["return"]["mean"]
     return out
 
 
@@ -137,9 +141,17 @@ def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "sweep_config.json", cfg.model_dump(mode="json"))
+    from visuomotor.rl.train import TrainConfig, evaluation_seeds
+
+    ref = TrainConfig(**{**cfg.train, "env": cfg.env, "preset": cfg.preset})
     exp = evaluate(expert_methods(cfg.env), cfg.eval_seeds, keep_traces=1)
     experts = {k: v["summary"] for k, v in exp.items()}
-    threshold = cfg.threshold if cfg.threshold is not None else max(e["return"]["mean"] for e in experts.values())
+    if ref.threshold_on == "eval":  # the experts on the very starts of the runs' periodic evaluation
+        periodic = evaluate(expert_methods(cfg.env), evaluation_seeds(ref), keep_traces=0)
+        expert_threshold = {k: v["summary"]["return"]["mean"] for k, v in periodic.items()}
+    else:
+        expert_threshold = {k: v["return"]["mean"] for k, v in experts.items()}
+    threshold = cfg.threshold if cfg.threshold is not None else max(expert_threshold.values())
     jobs: dict[str, tuple[dict[str, Any], str]] = {}
     for v in cfg.variants:
         for s in cfg.seeds:
@@ -147,8 +159,6 @@ def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[
             tc = {**cfg.train, "algo": cfg.algo, "variant": v, "seed": s, "total_timesteps": cfg.total_timesteps,
                   "preset": cfg.preset, "env": cfg.env, "threshold": threshold, "window": cfg.window}
             jobs[name] = (tc, str(out / "runs" / name))
-    from visuomotor.rl.train import TrainConfig
-
     for tc, _ in jobs.values():
         TrainConfig(**tc)  # fail fast on a bad grid
     t0 = time.perf_counter()
@@ -156,6 +166,8 @@ def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[
     wall = time.perf_counter() - t0
     agg = aggregate(cfg, results, experts, threshold)
     data = {"config": cfg.model_dump(mode="json"), "threshold": threshold, "experts": experts,
+            "expert_threshold_returns": expert_threshold, "threshold_on": ref.threshold_on,
+            "periodic_eval_seeds": evaluation_seeds(ref),
             "expert_traces": {k: v["episodes"][0].get("trace") for k, v in exp.items()},
             "runs": results, "aggregate": agg, "wall_s": wall}
     write_json_atomic(out / "sweep.json", data)

@@ -9,6 +9,7 @@ A run directory holds::
     checkpoints/         model.zip + replay_buffer.pkl + checkpoint.json, replaced atomically every
                          ``checkpoint_every`` steps
     model.zip            the final policy
+    evaluations.csv      periodic deterministic evaluation on fixed starts (timesteps, mean/std return, failures)
     summary.json         steps/episodes/wall time to the return threshold, final moving average, timings
 
 Resume (``resume=True``, the default): the last checkpoint's model *and* replay buffer are loaded and episodes
@@ -72,12 +73,21 @@ class TrainConfig(BaseModel):
     ou_theta: float | None = Field(None, ge=0.0, le=1e3)
     ou_decay: float | None = Field(None, ge=0.0, lt=1.0)
     penalty_coef: float = Field(2.5, ge=0.0, le=1e4)
-    residual_scale: float = Field(0.5, gt=0.0, le=2.0)
+    residual_scale: float = Field(0.3, gt=0.0, le=2.0)
+    actor_burn_in: int | None = Field(None, ge=0, le=10**9, description="critic-only steps (default: 5000 for "
+                                                                       "residual, 0 otherwise)")
     residual_expert: Literal["ibvs", "pbvs", "hdvs"] = "hdvs"
     hp_mode: Literal["exact", "legacy_alg7"] = "exact"
+    execute_in_bounds: bool = Field(True, description="clip executed CL/HL actions to the expert box")
     env: dict[str, Any] = Field(default_factory=dict, description="VisualServoConfig overrides")
-    threshold: float | None = Field(None, description="moving-average episode return that counts as 'learned'")
+    threshold: float | None = Field(None, description="return that counts as 'learned' (see threshold_on)")
+    threshold_on: Literal["eval", "train"] = Field(
+        "eval", description="eval: mean return of the periodic deterministic evaluation; train: moving average of "
+                            "the training episodes (includes exploration noise)")
     window: int = Field(20, ge=1, le=10_000, description="episodes in the moving average")
+    eval_every: int = Field(2000, ge=0, le=100_000_000, description="steps between periodic evaluations (0 = off)")
+    eval_episodes: int = Field(10, ge=1, le=1000)
+    eval_first_seed: int = Field(200_000, ge=0, le=2**31 - 1000)
     stop_at_threshold: bool = False
     her: bool = Field(False, description="hindsight relabelling on VisualServoGoal-v0 (stale bounds masked)")
     her_n_sampled_goal: int = Field(4, ge=1, le=64)
@@ -89,6 +99,8 @@ class TrainConfig(BaseModel):
     def _check(self) -> "TrainConfig":
         if self.variant not in RUN_VARIANTS:
             raise ValueError(f"variant must be one of {RUN_VARIANTS}, got {self.variant!r}")
+        if self.threshold_on == "eval" and self.threshold is not None and self.eval_every == 0:
+            raise ValueError("threshold_on='eval' needs eval_every > 0")
         if self.her and self.variant == "residual":
             raise ValueError("her=True does not combine with variant 'residual' (its prior follows the episode's goal)")
         if self.net_arch is not None and (not self.net_arch or any(not 1 <= h <= 4096 for h in self.net_arch)):
@@ -149,7 +161,8 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
         gradient_steps=h["gradient_steps"], action_noise=noise, seed=cfg.seed, device="cpu", verbose=0,
         policy_kwargs={"net_arch": list(h["net_arch"]), "features_extractor_class": ObservationOnlyExtractor},
         variant="none" if cfg.variant == "residual" else cfg.variant, penalty_coef=cfg.penalty_coef,
-        hp_mode=cfg.hp_mode, random_warmup=cfg.variant != "residual",
+        hp_mode=cfg.hp_mode, random_warmup=cfg.variant != "residual", execute_in_bounds=cfg.execute_in_bounds,
+        actor_burn_in=cfg.actor_burn_in if cfg.actor_burn_in is not None else (5000 if cfg.variant == "residual" else 0),
     )
     if cfg.her:
         from visuomotor.rl.her import AORLDHerReplayBuffer
@@ -170,30 +183,81 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
 
 
 # ---------------------------------------------------------------------------------------------- callbacks
-def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, float]], progress: bool) -> Any:
+def evaluation_seeds(cfg: TrainConfig) -> list[int]:
+    """The fixed starts of a run's periodic evaluation."""
+    return list(range(cfg.eval_first_seed, cfg.eval_first_seed + cfg.eval_episodes))
+
+
+def evaluate_returns(model: Any, env: gym.Env, seeds: list[int]) -> tuple[float, float, int]:
+    """Mean and std of deterministic episode returns (deployed action rule) and the number of failures."""
+    rets, fails = [], 0
+    for s in seeds:
+        obs, _ = env.reset(seed=int(s))
+        total = 0.0
+        while True:
+            obs, r, term, trunc, _ = env.step(model.bounded_predict(obs))
+            total += float(r)
+            if term or trunc:
+                fails += int(term)
+                break
+        rets.append(total)
+    return float(np.mean(rets)), float(np.std(rets)), fails
+
+
+def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, float]], start_evals: list[dict[str, float]],
+               progress: bool) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
+    eval_csv = run_dir / "evaluations.csv"
+
     class RunCallback(BaseCallback):
-        """Progress bar, moving-average threshold tracking and atomic checkpoints."""
+        """Progress bar, periodic deterministic evaluation, threshold tracking and atomic checkpoints."""
 
         def __init__(self) -> None:
             super().__init__()
             self.returns: deque[float] = deque(maxlen=cfg.window)
             self.episodes = 0
-            self.hit: dict[str, Any] | None = None
+            self.train_hit: dict[str, Any] | None = None
+            self.eval_hit: dict[str, Any] | None = None
             self.t0 = time.perf_counter()
             self.bar = None
-            self.steps_done = 0
+            self.eval_env: gym.Env | None = None
+            self.last_eval: float | None = None
             for steps, r in start_returns:
                 self._episode(r, steps)
+            for row in start_evals:
+                self._eval_row(row)
+
+        @property
+        def hit(self) -> dict[str, Any] | None:
+            return self.eval_hit if cfg.threshold_on == "eval" else self.train_hit
 
         def _episode(self, r: float, steps: int) -> None:
             self.returns.append(r)
             self.episodes += 1
-            if (self.hit is None and cfg.threshold is not None and len(self.returns) == cfg.window
+            if (self.train_hit is None and cfg.threshold is not None and len(self.returns) == cfg.window
                     and float(np.mean(self.returns)) >= cfg.threshold):
-                self.hit = {"timesteps": int(steps), "episodes": self.episodes,
-                            "wall_s": time.perf_counter() - self.t0, "moving_average": float(np.mean(self.returns))}
+                self.train_hit = {"timesteps": int(steps), "episodes": self.episodes,
+                                  "wall_s": time.perf_counter() - self.t0, "moving_average": float(np.mean(self.returns))}
+
+        def _eval_row(self, row: dict[str, float]) -> None:
+            self.last_eval = row["mean_return"]
+            if self.eval_hit is None and cfg.threshold is not None and row["mean_return"] >= cfg.threshold:
+                self.eval_hit = {"timesteps": int(row["timesteps"]), "episodes": self.episodes,
+                                 "wall_s": time.perf_counter() - self.t0, "eval_return": row["mean_return"]}
+
+        def _evaluate(self) -> None:
+            if self.eval_env is None:
+                self.eval_env = make_env(cfg)
+            mean, std, fails = evaluate_returns(self.model, self.eval_env, evaluation_seeds(cfg))
+            row = {"timesteps": float(self.model.num_timesteps), "mean_return": mean, "std_return": std,
+                   "failures": float(fails)}
+            new = not eval_csv.exists()
+            with eval_csv.open("a") as f:
+                if new:
+                    f.write("timesteps,mean_return,std_return,failures\n")
+                f.write(f"{int(row['timesteps'])},{mean:.6f},{std:.6f},{fails}\n")
+            self._eval_row(row)
 
         def _on_training_start(self) -> None:
             if progress:
@@ -201,16 +265,24 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
 
                 self.bar = tqdm(total=cfg.total_timesteps, initial=self.model.num_timesteps, unit="step",
                                 desc=f"{cfg.algo}-{cfg.variant} seed {cfg.seed}", dynamic_ncols=True)
+            if cfg.eval_every and self.model.num_timesteps == 0:
+                self._evaluate()
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
                 ep = info.get("episode")
                 if ep is not None:
                     self._episode(float(ep["r"]), self.model.num_timesteps)
+            if cfg.eval_every and self.model.num_timesteps % cfg.eval_every == 0:
+                self._evaluate()
             if self.bar is not None:
                 self.bar.update(self.model.num_timesteps - self.bar.n)
+                post = {}
                 if self.returns:
-                    self.bar.set_postfix(avg_return=f"{np.mean(self.returns):.1f}", refresh=False)
+                    post["train_avg"] = f"{np.mean(self.returns):.0f}"
+                if self.last_eval is not None:
+                    post["eval"] = f"{self.last_eval:.0f}"
+                self.bar.set_postfix(post, refresh=False)
             if self.model.num_timesteps % cfg.checkpoint_every == 0:
                 save_checkpoint(self.model, run_dir)
             return not (cfg.stop_at_threshold and self.hit is not None)
@@ -218,8 +290,28 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
         def _on_training_end(self) -> None:
             if self.bar is not None:
                 self.bar.close()
+            if self.eval_env is not None:
+                self.eval_env.close()
 
     return RunCallback()
+
+
+def read_evaluations(path: Path) -> list[dict[str, float]]:
+    """Rows of a run's ``evaluations.csv`` (timesteps, mean_return, std_return, failures)."""
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def _truncate_evaluations(path: Path, max_steps: int) -> list[dict[str, float]]:
+    rows = [r for r in read_evaluations(path) if r["timesteps"] <= max_steps]
+    if path.exists():
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text("timesteps,mean_return,std_return,failures\n" + "".join(
+            f"{int(r['timesteps'])},{r['mean_return']:.6f},{r['std_return']:.6f},{int(r['failures'])}\n" for r in rows))
+        os.replace(tmp, path)
+    return rows
 
 
 def save_checkpoint(model: Any, run_dir: Path) -> None:
@@ -291,9 +383,11 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
     write_json_atomic(cfg_path, cfg_json)
     t_start = time.perf_counter()
     prior: list[tuple[int, float]] = []
+    prior_evals: list[dict[str, float]] = []
     if resuming:
         done = int(json.loads(ck.read_text())["timesteps"])
         prior = _truncate_monitor(monitor_csv, done)
+        prior_evals = _truncate_evaluations(run_dir / "evaluations.csv", done)
         env = make_env(cfg, monitor_csv, append=True)
         model = AORLDTD3.load(run_dir / "checkpoints" / "model.zip", env=env, device="cpu")
         model.load_replay_buffer(run_dir / "checkpoints" / "replay_buffer.pkl")  # (HER: re-attaches the env)
@@ -302,6 +396,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
         th.set_num_threads(cfg.torch_threads)
     else:
         done = 0
+        (run_dir / "evaluations.csv").unlink(missing_ok=True)
         env = make_env(cfg, monitor_csv)
         model = build_model(cfg, env)
     formats = ["csv"]
@@ -313,7 +408,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
         except ImportError:
             pass
     model.set_logger(configure(str(run_dir / "progress"), formats))
-    callback = _callbacks(cfg, run_dir, prior, progress)
+    callback = _callbacks(cfg, run_dir, prior, prior_evals, progress)
     remaining = cfg.total_timesteps - done
     if remaining > 0 and not (cfg.stop_at_threshold and callback.hit is not None):
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resuming, log_interval=10)
@@ -325,7 +420,9 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
     summary = {
         "algo": cfg.algo, "variant": cfg.variant, "seed": cfg.seed, "timesteps": int(model.num_timesteps),
         "episodes": len(episodes), "threshold": cfg.threshold, "window": cfg.window,
-        "threshold_hit": callback.hit, "resumed_from": done if resuming else None,
+        "threshold_on": cfg.threshold_on, "threshold_hit": callback.hit, "eval_threshold_hit": callback.eval_hit,
+        "train_threshold_hit": callback.train_hit, "last_eval_return": callback.last_eval,
+        "resumed_from": done if resuming else None,
         "final_moving_average": float(np.mean(rets[-cfg.window:])) if rets else None,
         "wall_s_this_session": time.perf_counter() - t_start, "hyperparameters": cfg.resolved(),
         "bound_stats": dict(model.bound_stats),
