@@ -86,6 +86,14 @@ def _expert_directions(s: FloatArray, s_star: FloatArray, Z: FloatArray, cdMc: F
     return D
 
 
+@jit
+def _all_inside(uv: FloatArray, u_lo: float, v_lo: float, u_hi: float, v_hi: float) -> bool:
+    for i in range(uv.shape[0]):
+        if not (u_lo <= uv[i, 0] <= u_hi and v_lo <= uv[i, 1] <= v_hi):
+            return False
+    return True
+
+
 def _angle(Ra: FloatArray, Rb: FloatArray) -> float:
     """Rotation angle ‖θu‖ of ``Ra Rbᵀ`` (rad), from the trace."""
     c = 0.5 * (float(np.einsum("ij,ij->", Ra, Rb)) - 1.0)
@@ -161,6 +169,8 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         self.points = np.array([[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]])
         if not self._set_goal(pose_from_vector(list(cfg.desired_cMo))):
             raise ValueError("desired_cMo must put the whole tag in front of the camera and inside the border")
+        self._q_lo = self.robot.q_min + cfg.joint_limit_margin
+        self._q_hi = self.robot.q_max - cfg.joint_limit_margin
         self._q_mid = 0.5 * (self.robot.q_min + self.robot.q_max)
         self._q_half = 0.5 * (self.robot.q_max - self.robot.q_min)
         self._half_wh = np.array([cfg.width / 2, cfg.height / 2])
@@ -190,9 +200,9 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         """Fixed goal ``desired_cMo`` (goal-conditioned subclasses draw one per episode)."""
 
     def _inside(self, uv: FloatArray) -> bool:
+        """All corners at least ``border`` (fraction of the image size) away from the image edges."""
         c = self.cfg
-        mu, mv = c.border * c.width, c.border * c.height
-        return bool(np.all((uv[:, 0] >= mu) & (uv[:, 0] <= c.width - mu) & (uv[:, 1] >= mv) & (uv[:, 1] <= c.height - mv)))
+        return _all_inside(uv, c.border * c.width, c.border * c.height, c.width * (1 - c.border), c.height * (1 - c.border))
 
     def _sample_start(self) -> None:
         c, rng = self.cfg, self.np_random
@@ -244,8 +254,7 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
             return False, "features_near_border"
         if self.w < self.cfg.min_manipulability:
             return False, "low_manipulability"
-        m = self.cfg.joint_limit_margin
-        if np.any(self.q <= self.robot.q_min + m) or np.any(self.q >= self.robot.q_max - m):
+        if not (np.all(self.q > self._q_lo) and np.all(self.q < self._q_hi)):
             return False, "joint_limit"
         s = self.believed.pixel_to_normalized(uv_m)
         try:

@@ -63,9 +63,12 @@ _MODE_CODES = {"absolute_squared": 0, "relative_to_sigma_max": 1, "variable": 2,
 def _dls_and_projector(
     J: FloatArray, X: FloatArray, damping: float, mode: int, epsilon: float, threshold: float
 ) -> tuple[FloatArray, FloatArray, float]:
-    """One full SVD of ``J`` (m × n) → ``(J^† X, exact projector I − J⁺J, Π σᵢ)`` for ``X`` of shape (m, k)."""
+    """One thin SVD of ``J`` (m × n, m ≤ n) → ``(J^† X, exact projector I − J⁺J, Π σᵢ)`` for ``X`` (m, k).
+
+    Only the first m right singular vectors enter both the solution and the projector, so the thin SVD suffices.
+    """
     m, n = J.shape
-    U, sigma, Vt = np.linalg.svd(J)
+    U, sigma, Vt = np.linalg.svd(J, full_matrices=False)
     if mode == 0:
         mu = damping * damping
     elif mode == 1:

@@ -116,7 +116,11 @@ def manipulability_from_jacobian(J: ArrayLike) -> float:
     singular values in both cases). Units: m³ for a full-rank 6-row Jacobian with ``n ≥ 6`` (three rows in m/rad,
     three in rad/rad).
     """
-    J = _as_jacobian(J)
+    return _manipulability(np.ascontiguousarray(_as_jacobian(J)))
+
+
+@jit
+def _manipulability(J: FloatArray) -> float:
     M = J @ J.T if J.shape[1] >= 6 else J.T @ J
     return float(np.sqrt(max(np.linalg.det(M), 0.0)))
 
