@@ -459,13 +459,16 @@ def build_parser() -> argparse.ArgumentParser:
     ptv.add_argument("--steps", type=int, default=None, help="total environment steps (default 20000)")
     ptv.add_argument("--preset", choices=["fast", "thesis"], default=None,
                      help="fast (64-64, batch 128; default) or thesis (Tables 3.1/3.3, 400-300, batch 512)")
-    ptv.add_argument("--threshold", type=float, default=None, help="record when the moving-average return reaches this")
+    ptv.add_argument("--threshold", type=float, default=None,
+                     help="record when the periodic deterministic evaluation (every eval_every steps) reaches this "
+                          "return; --set '{\"threshold_on\": \"train\"}' uses the training moving average instead")
     ptv.add_argument("--penalty-coef", type=float, default=None, help="β of the CL/HL actor penalty (default 2.5)")
     ptv.add_argument("--hp-mode", choices=["exact", "legacy_alg7"], default=None)
     ptv.add_argument("--checkpoint-every", type=int, default=None, help="steps between checkpoints (default 5000)")
     ptv.add_argument("--tensorboard", action="store_true", default=None, help="also log TensorBoard (if installed)")
     ptv.add_argument("--env", default=None, help="JSON object of VisualServoConfig overrides")
-    ptv.add_argument("--set", default=None, help="JSON object of further TrainConfig fields")
+    ptv.add_argument("--set", default=None, help="JSON object of further TrainConfig fields, e.g. "
+                     "'{\"her\": true, \"eval_every\": 5000, \"net_arch\": [256, 256]}'")
     ptv.add_argument("--out", default=None, help="run folder (default out/train_vs/ALGO-VARIANT-sSEED)")
     ptv.add_argument("--no-resume", action="store_true", help="start over even if the folder holds a checkpoint")
     ptv.add_argument("--no-progress", action="store_true")
@@ -492,7 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
     psv.add_argument("--algo", choices=["td3", "ddpg"], default=None)
     psv.add_argument("--steps", type=int, default=None, help="environment steps per run (default 30000)")
     psv.add_argument("--preset", choices=["fast", "thesis"], default=None)
-    psv.add_argument("--threshold", type=float, default=None, help="default: the best expert's mean return")
+    psv.add_argument("--threshold", type=float, default=None,
+                     help="default: the best expert's mean return on the runs' periodic-evaluation starts")
     psv.add_argument("--eval-episodes", type=int, default=None, help="evaluation starts (default 20)")
     psv.add_argument("--backend", choices=["sequential", "processes", "ray"], default=None,
                      help="sequential (default), processes (local pool) or ray")
