@@ -80,6 +80,7 @@ def test_cli_train_evaluate_sweep_round_trip(tmp_path: Path, capsys: pytest.Capt
     assert set(data["aggregate"]["variants"]) == {"none", "hp"}
     assert data["threshold"] == pytest.approx(max(data["expert_threshold_returns"].values()))
     assert data["periodic_eval_seeds"] == [200_000, 200_001]
+    assert main(["sweep", "vs", "--out", str(sw), "--report-only"]) == 0
     md = (sw / "report.md").read_text()
     assert "steps to threshold" in md.lower() and (sw / "figures" / "training_curves.png").exists()
     assert main(["train", "vs", "--variant", "hl", "--steps", "0", "--out", str(tmp_path / "x")]) == 2

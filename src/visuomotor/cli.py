@@ -336,7 +336,16 @@ def _cmd_evaluate_vs(args: argparse.Namespace) -> int:
 def _cmd_sweep_vs(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from visuomotor.rl.sweep import SweepConfig, run_sweep
+    from visuomotor.rl.sweep import SweepConfig, rebuild_sweep, run_sweep
+
+    if args.report_only:
+        if not (Path(args.out) / "sweep.json").exists():
+            print(f"--report-only needs a finished sweep in {args.out} (sweep.json)", file=sys.stderr)
+            return 2
+        data = rebuild_sweep(args.out)
+        print(data["aggregate"].get("train_reduction_note", ""))
+        print(f"report: {Path(args.out) / 'report.html'}")
+        return 0
 
     fields = {k: v for k, v in {
         "variants": args.variants, "seeds": args.seeds, "algo": args.algo, "total_timesteps": args.steps,
@@ -355,9 +364,9 @@ def _cmd_sweep_vs(args: argparse.Namespace) -> int:
     data = run_sweep(cfg, args.out, progress=not args.no_progress)
     agg = data["aggregate"]
     for v, d in agg["variants"].items():
-        print(f"{v:>9}: reached {d['reached']}/{d['runs']}, median steps {d['median_steps']}, "
-              f"eval avg reward {d['eval_return_mean']:.1f}")
-    print(agg.get("reduction_note", ""))
+        print(f"{v:>9}: reached {d['train']['reached']}/{d['runs']} (train) {d['eval']['reached']}/{d['runs']} (eval), "
+              f"median steps {d['train']['median_steps']}, final eval avg reward {d['eval_return_mean']:.1f}")
+    print(agg.get("train_reduction_note", ""))
     print(f"report: {Path(args.out) / 'report.html'}")
     return 0
 
@@ -506,6 +515,8 @@ def build_parser() -> argparse.ArgumentParser:
     psv.add_argument("--set", default=None, help="JSON TrainConfig fields for every run")
     psv.add_argument("--out", default="out/sweep_vs")
     psv.add_argument("--no-progress", action="store_true")
+    psv.add_argument("--report-only", action="store_true",
+                     help="re-read the run folders of DIR (e.g. after extending runs) and rewrite sweep.json and the report")
     psv.set_defaults(func=_cmd_sweep_vs)
     return p
 

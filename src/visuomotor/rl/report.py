@@ -68,8 +68,9 @@ def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
     out = Path(out)
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    cfg, agg, thr = data["config"], data["aggregate"], data["threshold"]
-    budget = cfg["total_timesteps"]
+    cfg, agg = data["config"], data["aggregate"]
+    thr, thr_eval = agg["threshold_train"], agg["threshold_eval"]
+    budget = max(max(d["budget_steps"]) for d in agg["variants"].values())
     curves = _curves(out, data)
     # training curves
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -115,31 +116,34 @@ def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
             drawn = True
     for k, r in data.get("expert_threshold_returns", {}).items():
         ax.axhline(r, color=COLORS.get(k), ls=":", lw=1, label=f"{NAMES.get(k, k)} (same starts)")
-    ax.axhline(thr, color="k", ls="--", lw=1, label=f"threshold {thr:.0f}")
+    ax.axhline(thr_eval, color="k", ls="--", lw=1, label=f"threshold {thr_eval:.0f}")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("deterministic evaluation return")
-    ax.set_ylim(min(thr * 4, thr - 500) if thr < 0 else None, max(0.0, thr + 0.5 * abs(thr)))
+    ax.set_ylim(min(thr_eval * 4, thr_eval - 500) if thr_eval < 0 else None, max(0.0, thr_eval + 0.5 * abs(thr_eval)))
     ax.grid(alpha=0.3)
     if drawn:
         ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(fig_dir / "eval_curves.png", dpi=110)
     plt.close(fig)
-    # steps to threshold
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    for i, v in enumerate(cfg["variants"]):
-        s = np.array(agg["variants"][v]["steps_to_threshold"], dtype=float)
-        hit = np.isfinite(s)
-        x = np.full(s.shape, i) + np.linspace(-0.15, 0.15, max(len(s), 1))[: len(s)]
-        ax.scatter(x[hit], s[hit], color=COLORS.get(v), zorder=3)
-        ax.scatter(x[~hit], np.full((~hit).sum(), budget), marker="^", facecolors="none", edgecolors=COLORS.get(v), zorder=3)
-        m = agg["variants"][v]["median_steps"]
-        if m is not None and np.isfinite(m):
-            ax.hlines(m, i - 0.3, i + 0.3, color="k")
-    ax.axhline(budget, color="grey", ls=":", lw=1)
-    ax.set_xticks(range(len(cfg["variants"])), [NAMES.get(v, v) for v in cfg["variants"]], rotation=20, fontsize=8)
-    ax.set_ylabel("steps to threshold (△ = not reached)")
-    ax.grid(alpha=0.3, axis="y")
+    # steps to threshold (both definitions)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.6), sharey=True)
+    for ax, kind, title in zip(axes, ("train", "eval"), ("training moving average (headline)", "periodic evaluation")):
+        for i, v in enumerate(cfg["variants"]):
+            d = agg["variants"][v]
+            s_ = np.array(d[kind]["steps"], dtype=float)
+            hit = np.isfinite(s_)
+            x = np.full(s_.shape, i) + np.linspace(-0.15, 0.15, max(len(s_), 1))[: len(s_)]
+            ax.scatter(x[hit], s_[hit], color=COLORS.get(v), zorder=3)
+            ax.scatter(x[~hit], np.array(d["budget_steps"])[~hit], marker="^", facecolors="none",
+                       edgecolors=COLORS.get(v), zorder=3)
+            m = d[kind]["median_steps"]
+            if m is not None and np.isfinite(m):
+                ax.hlines(m, i - 0.3, i + 0.3, color="k")
+        ax.set_xticks(range(len(cfg["variants"])), [NAMES.get(v, v) for v in cfg["variants"]], rotation=20, fontsize=8)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("steps to threshold (△ = not reached; at the run's budget)")
     fig.tight_layout()
     fig.savefig(fig_dir / "steps_to_threshold.png", dpi=110)
     plt.close(fig)
@@ -162,28 +166,41 @@ def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
     fig.savefig(fig_dir / "evaluation.png", dpi=110)
     plt.close(fig)
 
+    def _med(st: dict[str, Any]) -> tuple[str, str]:
+        m, (lo_ci, hi_ci) = st["median_steps"], st["ci95"]
+        med = "not reached" if m is None or not np.isfinite(m) else f"{m:.0f}"
+        if lo_ci is None:
+            return med, "—"
+        f = lambda x: f"{x:.0f}" if np.isfinite(x) else "∞"  # noqa: E731
+        return med, f"[{f(lo_ci)}, {f(hi_ci)}]"
+
     rows = []
     for v in cfg["variants"]:
         d = agg["variants"][v]
-        m, (lo_ci, hi_ci) = d["median_steps"], d["ci95"]
-        med = "> budget" if m is None or not np.isfinite(m) else f"{m:.0f}"
-        ci = "—" if lo_ci is None else f"[{_fmt(lo_ci, '.0f') if np.isfinite(lo_ci) else '> budget'}, {_fmt(hi_ci, '.0f') if np.isfinite(hi_ci) else '> budget'}]"
-        rows.append([NAMES.get(v, v), f"{d['reached']}/{d['runs']}", med, ci, _fmt(d["eval_return_mean"], ".1f"),
+        mt, ct = _med(d["train"])
+        me, ce = _med(d["eval"])
+        budgets = sorted(set(d["budget_steps"]))
+        rows.append([NAMES.get(v, v), "/".join(map(str, budgets)), f"{d['train']['reached']}/{d['runs']}", mt, ct,
+                     f"{d['eval']['reached']}/{d['runs']}", me, ce, _fmt(d["eval_return_mean"], ".1f"),
                      "yes" if d.get("beats_hdvs_on_eval") else "no", str(d["eval_failures"]), _fmt(d["wall_s_mean"], ".0f")])
     hp = data["runs"][next(iter(data["runs"]))]["summary"]["hyperparameters"] if data["runs"] else {}
     blocks = [
         Heading("AORLD sweep: expert-bounded TD3 on VisualServo-v0", 1),
-        Para(f"{len(cfg['variants'])} variants × {len(cfg['seeds'])} seeds, {budget} environment steps each, "
-             f"algorithm {cfg['algo'].upper()}, preset `{cfg['preset']}`; evaluation on {len(cfg['eval_seeds'])} fixed "
-             f"starts. Threshold = {thr:.1f}, the best expert's mean return on the runs' periodic-evaluation starts "
-             f"({', '.join(f'{k.upper()} {v:.1f}' for k, v in data.get('expert_threshold_returns', {}).items())}); "
-             f"a run reaches it when its periodic deterministic evaluation first does "
-             f"(threshold on `{data.get('threshold_on', 'train')}`). "
-             f"Sweep wall time {data['wall_s']:.0f} s with backend `{cfg['backend']}`."),
+        Para(f"{len(cfg['variants'])} variants × {len(cfg['seeds'])} seeds, {cfg['total_timesteps']} environment steps "
+             f"each (budgets per variant in the table), algorithm {cfg['algo'].upper()}, preset `{cfg['preset']}`; final "
+             f"evaluation on {len(cfg['eval_seeds'])} fixed starts. **Headline threshold** {thr:.1f} = the best expert's "
+             f"({agg['best_expert'].upper()}) mean return on those starts; a run reaches it when the moving average of "
+             f"{cfg['window']} training-episode returns first does (exploration noise included). **Stricter check**: the "
+             f"periodic deterministic evaluation (every {cfg['train'].get('eval_every', 2000)} steps on "
+             f"{len(data.get('periodic_eval_seeds', []))} fixed starts) first reaching {thr_eval:.1f}, the best expert on "
+             f"those starts ({', '.join(f'{k.upper()} {v:.1f}' for k, v in data.get('expert_threshold_returns', {}).items())}). "
+             f"Runs that never reach a threshold count as +∞ (medians and bootstrap 95 % intervals over seeds). "
+             f"Sweep wall time {data['wall_s']:.0f} s with backend `{cfg['backend']}` (2 runs at a time)."),
         Heading("Headline: steps to threshold"),
-        Table(["variant", "reached", "median steps", "95 % CI (bootstrap)", "final eval. avg. reward",
-               "beats HDVS", "eval. failures", "wall s/run"], rows),
-        Para(agg.get("reduction_note", ""), "note"),
+        Table(["variant", "budget", "reached (train)", "median", "95 % CI", "reached (eval)", "median", "95 % CI",
+               "final eval. avg. reward", "beats HDVS", "eval. failures", "wall s/run"], rows),
+        Para(agg.get("train_reduction_note", ""), "note"),
+        Para("Stricter check: " + agg.get("eval_reduction_note", ""), "note"),
         Image("figures/steps_to_threshold.png", "Steps to threshold per seed; △ = not reached within the budget."),
         Heading("Learning curves"),
         Image("figures/eval_curves.png", "Periodic deterministic evaluation (deployed action rule, no exploration "

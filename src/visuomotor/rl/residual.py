@@ -2,8 +2,9 @@ r"""Residual policy learning on an expert (Silver et al. 2018; Johannink et al. 
 baseline AORLD is judged against.
 
 The executed action is ``clip(a_expert(s) + α·a_θ(s), −1, 1)``: the expert (HDVS by default) acts, the policy
-learns a bounded correction ``α·a_θ``. With a fresh actor ``a_θ ≈ 0`` so the agent starts at the expert's
-performance, which is what AORLD's bounds also aim for, by a different route.
+learns a bounded correction ``α·a_θ`` (α = 0.3 by default). The actor's output layer starts at zero and the
+critic trains alone for a burn-in (5000 steps by default, ``TrainConfig.actor_burn_in``), so the agent starts
+exactly at the expert's performance — what AORLD's bounds also aim for, by a different route.
 """
 
 from __future__ import annotations

@@ -90,49 +90,109 @@ def _run_one(cfg_dict: dict[str, Any], run_dir: str, eval_seeds: list[int]) -> d
 
 def _bootstrap_median_ci(values: list[float], rng: np.random.Generator, n: int = 4000) -> tuple[float, float]:
     arr = np.asarray(values, dtype=float)
-    meds = np.median(rng.choice(arr, size=(n, arr.size), replace=True), axis=1)
-    return float(np.percentile(meds, 2.5)), float(np.percentile(meds, 97.5))
+    meds = np.sort(rng.choice(arr, size=(n, arr.size), replace=True), axis=1)[:, (arr.size - 1) // 2 : arr.size // 2 + 1]
+    meds = np.where(np.isinf(meds).any(axis=1), np.inf, meds.mean(axis=1))  # +∞ (censored) propagates exactly
+    return float(np.percentile(meds, 2.5, method="lower")), float(np.percentile(meds, 97.5, method="higher"))
 
 
-def aggregate(cfg: SweepConfig, results: dict[str, dict[str, Any]], experts: dict[str, Any], threshold: float) -> dict[str, Any]:
+def _first_hit_train(monitor: Path, threshold: float, window: int) -> int | None:
+    """First step at which the moving average of ``window`` training-episode returns reaches ``threshold``."""
+    from visuomotor.rl.train import read_monitor
+
+    eps = read_monitor(monitor)
+    r = np.array([e["r"] for e in eps])
+    for i in range(window - 1, len(r)):
+        if r[i - window + 1:i + 1].mean() >= threshold:
+            return int(eps[i]["steps"])
+    return None
+
+
+def _first_hit_eval(evaluations: Path, threshold: float) -> int | None:
+    from visuomotor.rl.train import read_evaluations
+
+    for row in read_evaluations(evaluations):
+        if row["mean_return"] >= threshold:
+            return int(row["timesteps"])
+    return None
+
+
+def _censored_stats(steps: list[float], rng: np.random.Generator) -> dict[str, Any]:
+    med = float(np.median(steps)) if steps else None
+    lo, hi = _bootstrap_median_ci(steps, rng) if steps else (None, None)
+    return {"steps": steps, "reached": int(np.sum(np.isfinite(steps))), "median_steps": med, "ci95": [lo, hi]}
+
+
+def aggregate(cfg: SweepConfig, results: dict[str, dict[str, Any]], experts: dict[str, Any], threshold_eval: float,
+              out: Path) -> dict[str, Any]:
+    """Steps to threshold, two ways, per variant (censored runs count as +∞):
+
+    * ``train`` (the headline, the issue's definition): the moving average of ``window`` training-episode returns
+      first reaching ``threshold_train`` = the best expert's mean return on the final evaluation starts (drawn
+      from the training start distribution);
+    * ``eval`` (stricter): the periodic deterministic evaluation first reaching ``threshold_eval`` = the best
+      expert's mean return on those very periodic starts.
+    """
     rng = np.random.default_rng(0)
+    best_expert = max(experts, key=lambda k: experts[k]["return"]["mean"])
+    threshold_train = float(experts[best_expert]["return"]["mean"]) if cfg.threshold is None else float(cfg.threshold)
     per_variant: dict[str, Any] = {}
     for v in cfg.variants:
-        runs = [results[k] for k in results if results[k]["summary"]["variant"] == v]
-        steps = [r["summary"]["threshold_hit"]["timesteps"] if r["summary"]["threshold_hit"] else float("inf") for r in runs]
-        med = float(np.median(steps)) if steps else None
-        lo, hi = _bootstrap_median_ci(steps, rng) if steps else (None, None)
+        names = [k for k in results if results[k]["summary"]["variant"] == v]
+        runs = [results[k] for k in names]
+        train_steps = [float(h) if (h := _first_hit_train(out / "runs" / k / "monitor.csv", threshold_train, cfg.window)) is not None
+                       else float("inf") for k in names]
+        eval_steps = [float(h) if (h := _first_hit_eval(out / "runs" / k / "evaluations.csv", threshold_eval)) is not None
+                      else float("inf") for k in names]
         rets = [r["eval"]["return"]["mean"] for r in runs]
         per_variant[v] = {
-            "runs": len(runs), "reached": int(np.sum(np.isfinite(steps))), "steps_to_threshold": steps,
-            "median_steps": med, "ci95": [lo, hi], "eval_return_mean": float(np.mean(rets)) if rets else None,
-            "eval_return_per_seed": rets,
+            "runs": len(runs), "budget_steps": [int(r["summary"]["timesteps"]) for r in runs],
+            "train": _censored_stats(train_steps, rng), "eval": _censored_stats(eval_steps, rng),
+            "eval_return_mean": float(np.mean(rets)) if rets else None, "eval_return_per_seed": rets,
             "eval_failures": int(sum(r["eval"]["failures"] for r in runs)),
             "wall_s_mean": float(np.mean([r["summary"]["wall_s_total"] for r in runs])) if runs else None,
         }
-    out: dict[str, Any] = {"threshold": threshold, "variants": per_variant}
-    if "none" in per_variant:
-        base = per_variant["none"]["median_steps"]
+    agg: dict[str, Any] = {"threshold_train": threshold_train, "threshold_eval": threshold_eval, "variants": per_variant,
+                           "best_expert": best_expert, "best_expert_return": experts[best_expert]["return"]["mean"]}
+    for kind in ("train", "eval"):
+        if "none" not in per_variant:
+            break
+        base = per_variant["none"][kind]["median_steps"]
+        budget = min(per_variant["none"]["budget_steps"])
         bounded = {v: d for v, d in per_variant.items() if v != "none"}
-        if bounded:
-            best = min(bounded, key=lambda v: (bounded[v]["median_steps"], -(bounded[v]["eval_return_mean"] or -1e18)))
-            b = bounded[best]["median_steps"]
-            if np.isfinite(b) and np.isfinite(base):
-                red: float | None = 1.0 - b / base
-                note = f"{100 * red:.0f} % fewer steps than plain TD3"
-            elif np.isfinite(b):
-                red, note = None, f"plain TD3 did not reach the threshold within {cfg.total_timesteps} steps (median censored); the reduction is > {100 * (1 - b / cfg.total_timesteps):.0f} %"
-            else:
-                red, note = None, "no bounded variant reached the threshold in the median"
-            out["best_variant"] = best
-            out["reduction_vs_td3"] = red
-            out["reduction_note"] = note
-    best_expert = max(experts, key=lambda k: experts[k]["return"]["mean"])
-    out["best_expert"] = best_expert
-    out["best_expert_return"] = experts[best_expert]["return"]["mean"]
+        if not bounded:
+            break
+        best = min(bounded, key=lambda v: (bounded[v][kind]["median_steps"], -(bounded[v]["eval_return_mean"] or -1e18)))
+        b = bounded[best][kind]["median_steps"]
+        if np.isfinite(b) and np.isfinite(base):
+            red: float | None = 1.0 - b / base
+            note = f"{best}: {100 * red:.0f} % fewer steps than plain TD3 (medians {b:.0f} vs {base:.0f})"
+        elif np.isfinite(b):
+            red = None
+            note = (f"{best}: median {b:.0f} steps; plain TD3 did not reach the threshold within its {budget} steps "
+                    f"(median censored), so the reduction is > {100 * (1 - b / budget):.0f} %")
+        else:
+            red, note = None, "no bounded variant reached the threshold in the median"
+        agg[kind + "_best_variant"], agg[kind + "_reduction_vs_td3"], agg[kind + "_reduction_note"] = best, red, note
     for v, d in per_variant.items():  # does the trained policy beat HDVS on the final evaluation starts?
         d["beats_hdvs_on_eval"] = d["eval_return_mean"] is not None and d["eval_return_mean"] > experts["hdvs"]["return"]["mean"]
-    return out
+    return agg
+
+
+def rebuild_sweep(out: str | Path) -> dict[str, Any]:
+    """Re-read every run folder of a finished (or extended) sweep, re-aggregate and rewrite sweep.json + report."""
+    from visuomotor.rl.report import write_sweep_report
+
+    out = Path(out)
+    data = load_sweep(out)
+    cfg = SweepConfig(**data["config"])
+    for name in data["runs"]:
+        rd = out / "runs" / name
+        data["runs"][name]["summary"] = {**data["runs"][name]["summary"], **json.loads((rd / "summary.json").read_text())}
+        data["runs"][name]["eval"] = json.loads((rd / "eval.json").read_text())["summary"]
+    data["aggregate"] = aggregate(cfg, data["runs"], data["experts"], data["threshold"], out)
+    write_json_atomic(out / "sweep.json", data)
+    write_sweep_report(data, out)
+    return data
 
 
 def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[str, Any]:
@@ -164,7 +224,7 @@ def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[
     t0 = time.perf_counter()
     results = _execute(cfg, jobs, progress)
     wall = time.perf_counter() - t0
-    agg = aggregate(cfg, results, experts, threshold)
+    agg = aggregate(cfg, results, experts, threshold, out)
     data = {"config": cfg.model_dump(mode="json"), "threshold": threshold, "experts": experts,
             "expert_threshold_returns": expert_threshold, "threshold_on": ref.threshold_on,
             "periodic_eval_seeds": evaluation_seeds(ref),
