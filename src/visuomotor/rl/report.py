@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -82,10 +83,11 @@ def write_sweep_report(data: dict[str, Any], out: str | Path) -> None:
             y[grid < steps[0]] = np.nan
             ys.append(y)
         Y = np.array(ys)
-        with np.errstate(all="ignore"):
-            med = np.nanmedian(Y, axis=0)
+        with warnings.catch_warnings():  # grid points before any seed's first episode are all-NaN: left blank
+            warnings.simplefilter("ignore", RuntimeWarning)
+            med, lo_y, hi_y = np.nanmedian(Y, axis=0), np.nanmin(Y, axis=0), np.nanmax(Y, axis=0)
         ax.plot(grid, med, color=COLORS.get(v), label=f"{NAMES.get(v, v)} (median of {len(cs)})")
-        ax.fill_between(grid, np.nanmin(Y, axis=0), np.nanmax(Y, axis=0), color=COLORS.get(v), alpha=0.12)
+        ax.fill_between(grid, lo_y, hi_y, color=COLORS.get(v), alpha=0.12)
     ax.axhline(thr, color="k", ls="--", lw=1, label=f"threshold {thr:.0f} (best expert)")
     ax.set_xlabel("environment steps")
     ax.set_ylabel(f"moving-average episode return ({cfg['window']} episodes)")
