@@ -116,6 +116,13 @@ class AORLDTD3(TD3):
             return np.stack([hull.legacy_alg7(a[i], P[i]) for i in range(a.shape[0])])
         return hull.project_onto_hull(a, P)
 
+    @staticmethod
+    def _inside_and_projection(a: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Membership (as :func:`hull.in_hull`, tol 1e-6) and the exact projection, from one projection."""
+        proj = hull.project_onto_hull(a, P)
+        scale = np.maximum(1.0, np.abs(P).max(axis=(-2, -1)))
+        return np.linalg.norm(a - proj, axis=-1) <= 1e-6 * scale, proj
+
     def _experts_now(self, n_envs: int) -> np.ndarray:
         obs = self._last_obs
         assert isinstance(obs, dict), "AORLD needs Dict observations"
@@ -147,18 +154,18 @@ class AORLDTD3(TD3):
         if self.variant == "filter":
             a = np.clip(a, lo, hi)
         elif self.variant in ("hf", "hp"):
-            inside = hull.in_hull(a, P, tol=1e-6)
+            inside, proj = self._inside_and_projection(a, P)
             self.bound_stats["violations"] += int((~inside).sum())
             if self.variant == "hf":
                 tries = 1
                 while not inside.all() and tries < self.max_tries:
                     b = noisy()
                     a = np.where(inside[:, None], a, b)
-                    inside = hull.in_hull(a, P, tol=1e-6)
+                    inside, proj = self._inside_and_projection(a, P)
                     self.bound_stats["resampled"] += 1
                     tries += 1
             if not inside.all():
-                a = np.where(inside[:, None], a, self._project(a, P))
+                a = np.where(inside[:, None], a, proj if self.hp_mode == "exact" else self._project(a, P))
                 self.bound_stats["projected"] += int((~inside).sum())
         else:  # cl / hl: the loss shapes the policy; the executed action is clipped to the box by default
             outside = hull.box_violation(a, lo, hi) > 1e-12
