@@ -81,6 +81,27 @@ def _cmd_bench_servo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_contact(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.bench.contact import ContactBenchConfig, run_contact_bench
+
+    fields = _json_arg(args.set, "--set")
+    for k in ("rl_episodes", "heightmap_episodes", "bounded_episodes", "jobs", "trials", "lbmpc_samples", "seed"):
+        v = getattr(args, k)
+        if v is not None:
+            fields[k] = v
+    try:
+        cfg = ContactBenchConfig.quick(**fields) if args.quick else ContactBenchConfig(**fields)
+    except ValidationError as exc:
+        print(f"invalid benchmark configuration:\n{exc}", file=sys.stderr)
+        return 2
+    stages = tuple(args.stages.split(",")) if args.stages else None
+    run_contact_bench(cfg, args.out, stages=stages)
+    print(f"report: {Path(args.out) / 'report.md'} (and report.html, results.json)")
+    return 0
+
+
 def _bar(desc: str, enabled: bool) -> tuple[object, object]:
     from tqdm import tqdm
 
@@ -307,6 +328,35 @@ def _cmd_train_vs(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_train_contact(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.rl.train import TrainConfig, train
+
+    env = _json_arg(args.env, "--env")
+    if args.reward is not None:
+        env["reward"] = args.reward
+    if args.dr is not None:
+        env["dr"] = args.dr
+    fields = {k: v for k, v in {
+        "task": "contact_heightmap" if args.surface == "heightmap" else "contact", "algo": args.algo, "seed": args.seed,
+        "total_timesteps": args.steps, "max_episodes": args.episodes, "preset": args.preset,
+        "threshold": args.threshold, "checkpoint_every": args.checkpoint_every, "tensorboard": args.tensorboard,
+        "env": env, "eval_every": args.eval_every, "threshold_on": "train",
+    }.items() if v is not None}
+    fields.update(_json_arg(args.set, "--set"))
+    try:
+        cfg = TrainConfig(**fields)
+    except ValidationError as exc:
+        print(f"invalid training configuration:\n{exc}", file=sys.stderr)
+        return 2
+    out = args.out or f"out/train_contact/{cfg.task}-{cfg.algo}-s{cfg.seed}"
+    summary = train(cfg, out, resume=not args.no_resume, progress=not args.no_progress)
+    print(f"{out}: {summary['timesteps']} steps, {summary['episodes']} episodes, final moving average "
+          f"{summary['final_moving_average']}, last evaluation {summary['last_eval_return']}")
+    return 0
+
+
 def _cmd_evaluate_vs(args: argparse.Namespace) -> int:
     from visuomotor.io import write_json_atomic
     from visuomotor.rl.evaluate import evaluate, expert_methods, load_run_policy
@@ -403,6 +453,24 @@ def build_parser() -> argparse.ArgumentParser:
     pbs.add_argument("--no-progress", action="store_true", help="no progress bar")
     pbs.set_defaults(func=_cmd_bench_servo)
 
+    pbc = bsub.add_parser("contact", help="the chapter-4 contact-rich path-following benchmark", description=(
+        "Env speed, demonstrations and workspace volumes, TD3 training (cases 1-3, resumable), LBMPC, the Table 4.3 "
+        "case studies against FDM-H/L, LBMPC and a hybrid force/position controller, heightmap paths and Table 4.6; "
+        "writes DIR/results.json, DIR/report.md and DIR/report.html. A rerun continues where it stopped."))
+    pbc.add_argument("--out", default="out/bench_contact")
+    pbc.add_argument("--quick", action="store_true", help="CI-sized run of the same code paths (minutes)")
+    pbc.add_argument("--rl-episodes", type=int, default=None, help="case-1 training episodes (default 3000)")
+    pbc.add_argument("--heightmap-episodes", type=int, default=None, help="case-2 training episodes (default 2000)")
+    pbc.add_argument("--bounded-episodes", type=int, default=None, help="case-3 episodes per bound (default 900)")
+    pbc.add_argument("--jobs", type=int, default=None, help="training runs in parallel (default 2)")
+    pbc.add_argument("--trials", type=int, default=None, help="Table 4.6 randomized trials (default 20)")
+    pbc.add_argument("--lbmpc-samples", type=int, default=None, help="LBMPC training transitions (default 100000)")
+    pbc.add_argument("--seed", type=int, default=None)
+    pbc.add_argument("--stages", default=None, help="comma-separated subset of: throughput, demonstrations, "
+                     "training, lbmpc, cases, heightmaps, bounded_trials")
+    pbc.add_argument("--set", default=None, help="JSON object of further ContactBenchConfig fields")
+    pbc.set_defaults(func=_cmd_bench_contact)
+
     pl = sub.add_parser("lolimot", help="LoLiMoT approximation of the HDVS law (thesis §2.3.3)",
                         description="Generate HDVS training data, fit LoLiMoT networks, evaluate them against anchors.")
     lsub = pl.add_subparsers(dest="lolimot")
@@ -482,6 +550,30 @@ def build_parser() -> argparse.ArgumentParser:
     ptv.add_argument("--no-resume", action="store_true", help="start over even if the folder holds a checkpoint")
     ptv.add_argument("--no-progress", action="store_true")
     ptv.set_defaults(func=_cmd_train_vs)
+
+    ptc = tsub.add_parser("contact", help="TD3/DDPG on the contact path-following envs (thesis ch. 4)", description=(
+        "Trains one agent on visuomotor/ContactPath-v0 (planar) or ContactPathHeightmap-v0 with the curriculum DR, "
+        "progress bar, checkpoints and resume (the curriculum's episode counter resumes too); same outputs as "
+        "'train vs'."))
+    ptc.add_argument("--surface", choices=["planar", "heightmap"], default="planar")
+    ptc.add_argument("--algo", choices=["td3", "ddpg"], default=None)
+    ptc.add_argument("--seed", type=int, default=None)
+    ptc.add_argument("--steps", type=int, default=1_500_000, help="environment-step budget (default 1.5e6)")
+    ptc.add_argument("--episodes", type=int, default=None, help="stop after this many episodes (thesis: 3000)")
+    ptc.add_argument("--preset", choices=["contact_fast", "contact_thesis"], default="contact_fast",
+                     help="contact_fast (256-256, 1 update / 4 steps; default) or contact_thesis (Tables 4.1/4.5)")
+    ptc.add_argument("--reward", default=None, help="reward preset: eq4_9 | table4_4 | as_coded | tracking")
+    ptc.add_argument("--dr", choices=["none", "uniform", "curriculum"], default=None, help="default curriculum")
+    ptc.add_argument("--threshold", type=float, default=None, help="training moving-average return to record")
+    ptc.add_argument("--eval-every", type=int, default=20_000, help="steps between periodic evaluations (0 = off)")
+    ptc.add_argument("--checkpoint-every", type=int, default=None)
+    ptc.add_argument("--tensorboard", action="store_true", default=None)
+    ptc.add_argument("--env", default=None, help="JSON object of ContactPathConfig overrides")
+    ptc.add_argument("--set", default=None, help="JSON object of further TrainConfig fields")
+    ptc.add_argument("--out", default=None, help="run folder (default out/train_contact/TASK-ALGO-sSEED)")
+    ptc.add_argument("--no-resume", action="store_true")
+    ptc.add_argument("--no-progress", action="store_true")
+    ptc.set_defaults(func=_cmd_train_contact)
 
     pev = sub.add_parser("evaluate", help="evaluate controllers", description="Evaluation reports.")
     esub = pev.add_subparsers(dest="evaluate")

@@ -25,11 +25,14 @@ the tool frame (the contact is at the TCP, so the moment about the TCP is zero).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+
+from visuomotor._jit import jit
 
 FloatArray = NDArray[np.float64]
 
@@ -108,30 +111,50 @@ class QuasiStaticContact:
             raise ValueError(f"p_cmd must be a finite 3-vector (m), got {p_cmd}")
         prm = self.params
         phi = float(self.surface.signed_distance(p_cmd))
-        if phi >= 0.0:
-            self.anchor = None
-            z = np.zeros(3)
-            return ContactResult(p_cmd.copy(), z, 0.0, z.copy(), 0.0, False, False, 0.0)
-        n = np.asarray(self.surface.normal(p_cmd[:2]), dtype=float)
-        d_cmd = -phi
-        Fn = prm.k_normal_effective * d_cmd
-        delta = Fn / prm.stiffness
-        if self.anchor is None:  # touch-down: the contact sticks where it starts
-            self.anchor = p_cmd.copy()
-        d = self.anchor - p_cmd
-        d_t = d - (d @ n) * n
-        F_tr = prm.k_tangential_effective * d_t
-        limit = prm.friction * Fn
-        mag = float(np.linalg.norm(F_tr))
-        slipping = mag > limit
-        dissipated = 0.0
-        if slipping:
-            Ft = F_tr * (limit / mag) if mag > 0 else np.zeros(3)
-            # anchor follows: the series springs carry exactly Ft; the slip distance is the anchor's move
-            new_anchor = p_cmd + Ft / prm.k_tangential_effective
-            dissipated = limit * float(np.linalg.norm(self.anchor - new_anchor - ((self.anchor - new_anchor) @ n) * n))
-            self.anchor = new_anchor
-        else:
-            Ft = F_tr
-        p = p_cmd + (d_cmd - delta) * n + Ft / prm.servo_stiffness
-        return ContactResult(p, Fn * n + Ft, Fn, Ft, delta, True, bool(slipping), dissipated)
+        n = np.asarray(self.surface.normal(p_cmd[:2]), dtype=float) if phi < 0.0 else np.array([0.0, 0.0, 1.0])
+        anchor = np.zeros(3) if self.anchor is None else self.anchor
+        (p, F, Fn, Ft, delta, contact, slipping, dissipated, new_anchor, has_anchor) = contact_step(
+            p_cmd, phi, n, anchor, self.anchor is not None, prm.stiffness, prm.k_normal_effective,
+            prm.k_tangential_effective, prm.servo_stiffness, prm.friction)
+        self.anchor = new_anchor if has_anchor else None
+        return ContactResult(p, F, Fn, Ft, delta, contact, slipping, dissipated)
+
+
+@jit
+def contact_step(p_cmd: FloatArray, phi: float, n: FloatArray, anchor: FloatArray, has_anchor: bool, k_e: float,
+                 k_eff: float, k_teff: float, k_r: float, mu: float
+                 ) -> tuple[FloatArray, FloatArray, float, FloatArray, float, bool, bool, float, FloatArray, bool]:
+    """One quasi-static contact step (the model of the module docstring), compiled: used by
+    :class:`QuasiStaticContact` and by the contact environments' fused step.
+
+    ``phi`` is the signed distance of the commanded TCP ``p_cmd`` (m), ``n`` the unit surface normal there,
+    ``anchor``/``has_anchor`` the stick anchor. Returns ``(p_tcp, F, F_n, F_t, δ, in_contact, slipping,
+    dissipated, anchor, has_anchor)``.
+    """
+    zero = np.zeros(3)
+    if phi >= 0.0:
+        return p_cmd.copy(), zero, 0.0, zero.copy(), 0.0, False, False, 0.0, zero.copy(), False
+    d_cmd = -phi
+    Fn = k_eff * d_cmd
+    delta = Fn / k_e
+    a = anchor.copy() if has_anchor else p_cmd.copy()  # touch-down: the contact sticks where it starts
+    d = a - p_cmd
+    dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2]
+    F_tr = k_teff * (d - dn * n)
+    limit = mu * Fn
+    mag = math.sqrt(F_tr[0] ** 2 + F_tr[1] ** 2 + F_tr[2] ** 2)
+    slipping = mag > limit
+    dissipated = 0.0
+    if slipping:
+        Ft = F_tr * (limit / mag) if mag > 0.0 else np.zeros(3)
+        # the anchor follows: the series springs carry exactly Ft; the slip distance is the anchor's move
+        new_a = p_cmd + Ft / k_teff
+        m = a - new_a
+        mn = m[0] * n[0] + m[1] * n[1] + m[2] * n[2]
+        m = m - mn * n
+        dissipated = limit * math.sqrt(m[0] ** 2 + m[1] ** 2 + m[2] ** 2)
+        a = new_a
+    else:
+        Ft = F_tr
+    p = p_cmd + (d_cmd - delta) * n + Ft / k_r
+    return p, Fn * n + Ft, Fn, Ft, delta, True, slipping, dissipated, a, True

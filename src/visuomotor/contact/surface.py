@@ -9,10 +9,13 @@ accurate for smooth height fields (the bumps here have curvature radii ≫ the m
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+
+from visuomotor._jit import jit
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +46,13 @@ class PlanarSurface:
         p = np.asarray(p, dtype=float)
         return (p[..., 2] - self.height(p[..., :2])) * self.normal(p[..., :2])[..., 2]
 
+    def as_heightmap(self, centre: tuple[float, float] = (0.41, 0.0), size: float = 2.0) -> "HeightmapSurface":
+        """The same plane as a 2×2 :class:`HeightmapSurface` over a square of side ``size`` (m) — bilinear
+        interpolation and the finite-difference gradient are exact for a plane, so nothing is approximated."""
+        x0, y0 = centre[0] - size / 2, centre[1] - size / 2
+        X, Y = np.meshgrid([x0, x0 + size], [y0, y0 + size])
+        return HeightmapSurface(self.height(np.stack([X, Y], axis=-1)), size, (x0, y0))
+
 
 @dataclass(frozen=True)
 class HeightmapSurface:
@@ -52,7 +62,7 @@ class HeightmapSurface:
     heights: FloatArray
     resolution: float
     origin: tuple[float, float]
-    _grad: FloatArray = field(init=False, repr=False, compare=False)
+    _packed: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         H = np.asarray(self.heights, dtype=float)
@@ -62,25 +72,24 @@ class HeightmapSurface:
             raise ValueError(f"resolution must be > 0 m, got {self.resolution}")
         object.__setattr__(self, "heights", H)
         gy, gx = np.gradient(H, self.resolution)
-        object.__setattr__(self, "_grad", np.stack([gx, gy], axis=-1))
+        object.__setattr__(self, "_packed", np.ascontiguousarray(np.stack([H, gx, gy], axis=-1)))
 
-    def _interp(self, grid: FloatArray, xy: FloatArray) -> FloatArray:
+    @property
+    def packed(self) -> FloatArray:
+        """``(ny, nx, 3)`` grid of ``(h, ∂h/∂x, ∂h/∂y)`` — the array the compiled kernels interpolate."""
+        return self._packed
+
+    def _interp(self, xy: FloatArray) -> FloatArray:
         xy = np.asarray(xy, dtype=float)
-        ny, nx = self.heights.shape
-        fx = np.clip((xy[..., 0] - self.origin[0]) / self.resolution, 0.0, nx - 1.000001)
-        fy = np.clip((xy[..., 1] - self.origin[1]) / self.resolution, 0.0, ny - 1.000001)
-        j, i = np.floor(fx).astype(int), np.floor(fy).astype(int)
-        tx, ty = fx - j, fy - i
-        if grid.ndim == 3:
-            tx, ty = tx[..., None], ty[..., None]
-        return ((1 - ty) * ((1 - tx) * grid[i, j] + tx * grid[i, j + 1])
-                + ty * ((1 - tx) * grid[i + 1, j] + tx * grid[i + 1, j + 1]))
+        flat = np.ascontiguousarray(xy.reshape(-1, 2))
+        out = bilinear(self._packed, float(self.origin[0]), float(self.origin[1]), float(self.resolution), flat)
+        return out.reshape(xy.shape[:-1] + (3,))
 
     def height(self, xy: FloatArray) -> FloatArray:
-        return self._interp(self.heights, xy)
+        return self._interp(xy)[..., 0]
 
     def gradient(self, xy: FloatArray) -> FloatArray:
-        return self._interp(self._grad, xy)
+        return self._interp(xy)[..., 1:]
 
     def normal(self, xy: FloatArray) -> FloatArray:
         return _normal(self.gradient(xy))
@@ -88,6 +97,31 @@ class HeightmapSurface:
     def signed_distance(self, p: FloatArray) -> FloatArray:
         p = np.asarray(p, dtype=float)
         return (p[..., 2] - self.height(p[..., :2])) * self.normal(p[..., :2])[..., 2]
+
+
+@jit
+def bilinear_point(packed: FloatArray, x0: float, y0: float, res: float, x: float, y: float) -> tuple[float, float, float]:
+    """``(h, ∂h/∂x, ∂h/∂y)`` at ``(x, y)`` (m) by bilinear interpolation of ``packed`` (``HeightmapSurface.packed``);
+    outside the grid the border values continue."""
+    ny, nx = packed.shape[0], packed.shape[1]
+    fx = min(max((x - x0) / res, 0.0), nx - 1.000001)
+    fy = min(max((y - y0) / res, 0.0), ny - 1.000001)
+    j, i = int(math.floor(fx)), int(math.floor(fy))
+    tx, ty = fx - j, fy - i
+    w00, w01, w10, w11 = (1 - ty) * (1 - tx), (1 - ty) * tx, ty * (1 - tx), ty * tx
+    h = w00 * packed[i, j, 0] + w01 * packed[i, j + 1, 0] + w10 * packed[i + 1, j, 0] + w11 * packed[i + 1, j + 1, 0]
+    gx = w00 * packed[i, j, 1] + w01 * packed[i, j + 1, 1] + w10 * packed[i + 1, j, 1] + w11 * packed[i + 1, j + 1, 1]
+    gy = w00 * packed[i, j, 2] + w01 * packed[i, j + 1, 2] + w10 * packed[i + 1, j, 2] + w11 * packed[i + 1, j + 1, 2]
+    return h, gx, gy
+
+
+@jit
+def bilinear(packed: FloatArray, x0: float, y0: float, res: float, xy: FloatArray) -> FloatArray:
+    """:func:`bilinear_point` for ``(N, 2)`` points → ``(N, 3)``."""
+    out = np.empty((xy.shape[0], 3))
+    for k in range(xy.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = bilinear_point(packed, x0, y0, res, xy[k, 0], xy[k, 1])
+    return out
 
 
 def _normal(grad: FloatArray) -> FloatArray:

@@ -7,6 +7,8 @@ import gymnasium as gym
 ENV_IDS = {
     "visuomotor/VisualServo-v0": ("visuomotor.envs.visual_servo:VisualServoEnv", 400),
     "visuomotor/VisualServoGoal-v0": ("visuomotor.envs.visual_servo_goal:VisualServoGoalEnv", 400),
+    "visuomotor/ContactPath-v0": ("visuomotor.envs.contact_path:ContactPathEnv", 500),
+    "visuomotor/ContactPathHeightmap-v0": ("visuomotor.envs.contact_path:ContactPathHeightmapEnv", 500),
 }
 
 

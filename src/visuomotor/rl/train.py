@@ -1,4 +1,5 @@
-r"""Training runs of AORLD agents on ``visuomotor/VisualServo-v0``: presets, progress, checkpoints, resume, logs.
+r"""Training runs: AORLD agents on ``visuomotor/VisualServo-v0`` (``task="vs"``) and TD3 on the contact
+path-following envs (``task="contact"`` / ``"contact_heightmap"``): presets, progress, checkpoints, resume, logs.
 
 A run directory holds::
 
@@ -35,7 +36,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from visuomotor.io import write_json_atomic
 
 Algo = Literal["td3", "ddpg"]
+Task = Literal["vs", "contact", "contact_heightmap"]
 RUN_VARIANTS = ("none", "cl", "hl", "hf", "hp", "filter", "residual")
+TASK_ENV_IDS = {"vs": "visuomotor/VisualServo-v0", "contact": "visuomotor/ContactPath-v0",
+                "contact_heightmap": "visuomotor/ContactPathHeightmap-v0"}
 
 #: hyper-parameter presets. ``thesis`` = Tables 3.1/3.3 (+ the 400-300 networks and batch 512 of the author's
 #: MATLAB template, rl.md §1.1); ``fast`` = the budget used for the ≤ 1 h-per-run benchmark on 2 CPU cores.
@@ -46,6 +50,15 @@ PRESETS: dict[str, dict[str, Any]] = {
     "fast": {"net_arch": [64, 64], "learning_rate": 1e-3, "batch_size": 128, "gamma": 0.95, "tau": 0.005,
              "buffer_size": 200_000, "learning_starts": 1000, "train_freq": 1, "gradient_steps": 1,
              "noise": "gaussian", "noise_sigma": 0.1, "ou_theta": 5.0, "ou_decay": 0.0},
+    # chapter 4, Tables 4.1/4.5: 400-300, lr 5e-4, batch 512, γ 0.99, τ 0.001, OU (σ 0.5, mean attraction 2.5,
+    # variance decay 1e-5); buffer 5e5 as in the author's code
+    "contact_thesis": {"net_arch": [400, 300], "learning_rate": 5e-4, "batch_size": 512, "gamma": 0.99, "tau": 1e-3,
+                       "buffer_size": 500_000, "learning_starts": 1000, "train_freq": 1, "gradient_steps": 1,
+                       "noise": "ou", "noise_sigma": 0.5, "ou_theta": 2.5, "ou_decay": 1e-5},
+    # the ≤ 1 h budget for 3000 episodes on 2 cores: one gradient step per 4 env steps, 256-256
+    "contact_fast": {"net_arch": [256, 256], "learning_rate": 1e-3, "batch_size": 256, "gamma": 0.99, "tau": 0.005,
+                     "buffer_size": 1_000_000, "learning_starts": 2000, "train_freq": 4, "gradient_steps": 1,
+                     "noise": "gaussian", "noise_sigma": 0.2, "ou_theta": 2.5, "ou_decay": 0.0},
 }
 
 
@@ -54,11 +67,12 @@ class TrainConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
+    task: Task = "vs"
     algo: Algo = "td3"
     variant: str = "none"
     seed: int = Field(0, ge=0, le=2**31 - 1)
     total_timesteps: int = Field(20_000, ge=1, le=100_000_000)
-    preset: Literal["thesis", "fast"] = "fast"
+    preset: Literal["thesis", "fast", "contact_thesis", "contact_fast"] = "fast"
     net_arch: list[int] | None = None
     learning_rate: float | None = Field(None, gt=0.0, le=1.0)
     batch_size: int | None = Field(None, ge=1, le=65536)
@@ -79,7 +93,7 @@ class TrainConfig(BaseModel):
     residual_expert: Literal["ibvs", "pbvs", "hdvs"] = "hdvs"
     hp_mode: Literal["exact", "legacy_alg7"] = "exact"
     execute_in_bounds: bool = Field(True, description="clip executed CL/HL actions to the expert box")
-    env: dict[str, Any] = Field(default_factory=dict, description="VisualServoConfig overrides")
+    env: dict[str, Any] = Field(default_factory=dict, description="VisualServoConfig / ContactPathConfig overrides")
     threshold: float | None = Field(None, description="return that counts as 'learned' (see threshold_on)")
     threshold_on: Literal["eval", "train"] = Field(
         "eval", description="eval: mean return of the periodic deterministic evaluation; train: moving average of "
@@ -89,6 +103,10 @@ class TrainConfig(BaseModel):
     eval_episodes: int = Field(10, ge=1, le=1000)
     eval_first_seed: int = Field(200_000, ge=0, le=2**31 - 1000)
     stop_at_threshold: bool = False
+    max_episodes: int | None = Field(None, ge=1, le=10**8, description="also stop after this many training episodes")
+    workspace: dict[str, Any] | None = Field(None, description="contact tasks: bound the TCP to a demonstration "
+                                             "region, {'demonstrations': file.h5, 'method': 'hull'|'boundary', "
+                                             "'shrink': s, 'convention': 'matlab'|'thesis'}")
     her: bool = Field(False, description="hindsight relabelling on VisualServoGoal-v0 (stale bounds masked)")
     her_n_sampled_goal: int = Field(4, ge=1, le=64)
     checkpoint_every: int = Field(5000, ge=100, le=100_000_000)
@@ -105,6 +123,23 @@ class TrainConfig(BaseModel):
             raise ValueError("her=True does not combine with variant 'residual' (its prior follows the episode's goal)")
         if self.net_arch is not None and (not self.net_arch or any(not 1 <= h <= 4096 for h in self.net_arch)):
             raise ValueError(f"net_arch must be a non-empty list of layer widths within [1, 4096], got {self.net_arch}")
+        if self.task != "vs":
+            if self.variant != "none" or self.her:
+                raise ValueError(f"task {self.task!r} trains plain TD3/DDPG: variant must be 'none' and her False "
+                                 "(the expert-bounded variants need the visual-servoing experts)")
+            from visuomotor.envs.contact_path import ContactPathConfig, ContactPathHeightmapEnv
+
+            base = ContactPathHeightmapEnv._defaults if self.task == "contact_heightmap" else {}
+            ContactPathConfig(**{**base, **self.env})
+            if self.workspace is not None:
+                ws = self.workspace
+                if ws.get("method", "hull") not in ("hull", "boundary") or "demonstrations" not in ws:
+                    raise ValueError("workspace needs 'demonstrations' (an HDF5 file) and method 'hull' or 'boundary'")
+                if ws.get("method") == "boundary" and not 0.0 <= float(ws.get("shrink", -1)) <= 1.0:
+                    raise ValueError("workspace method 'boundary' needs 'shrink' within [0, 1]")
+            return self
+        if self.workspace is not None:
+            raise ValueError("workspace applies to the contact tasks only")
         from visuomotor.envs.visual_servo import VisualServoConfig
 
         env_cfg = VisualServoConfig(**self.env)  # validate the env overrides now, with their own messages
@@ -124,12 +159,24 @@ class TrainConfig(BaseModel):
 
 
 # ---------------------------------------------------------------------------------------------- construction
-def make_env(cfg: TrainConfig, monitor_path: str | Path | None = None, append: bool = False) -> gym.Env:
-    """The training env of a run: VisualServo-v0 (+ residual wrapper) in a Monitor."""
+def make_env(cfg: TrainConfig, monitor_path: str | Path | None = None, append: bool = False,
+             evaluation: bool = False) -> gym.Env:
+    """The env of a run in a Monitor: VisualServo-v0 (+ residual wrapper) or a contact env. ``evaluation=True``
+    samples contact workpieces from the full DR range (a curriculum's counter would start narrow)."""
     from stable_baselines3.common.monitor import Monitor
 
     import visuomotor.envs  # noqa: F401  (registration)
 
+    if cfg.task != "vs":
+        env_cfg = dict(cfg.env)
+        if evaluation and env_cfg.get("dr", "curriculum") == "curriculum":
+            env_cfg["dr"] = "uniform"
+        env = gym.make(TASK_ENV_IDS[cfg.task], config=env_cfg)
+        if cfg.workspace is not None:
+            from visuomotor.envs.workspace_bound import WorkspaceBoundWrapper, workspace_from_spec
+
+            env = WorkspaceBoundWrapper(env, workspace_from_spec(cfg.workspace))
+        return Monitor(env, None if monitor_path is None else str(monitor_path), override_existing=not append)
     env = gym.make("visuomotor/VisualServoGoal-v0" if cfg.her else "visuomotor/VisualServo-v0", config=cfg.env)
     if cfg.variant == "residual":
         from visuomotor.rl.residual import ResidualExpertWrapper
@@ -149,7 +196,7 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
     th.set_num_threads(cfg.torch_threads)
     h = cfg.resolved()
     n = int(np.prod(env.action_space.shape))
-    dt = float(cfg.env.get("dt", 0.025))
+    dt = float(cfg.env.get("dt", 0.025)) if cfg.task == "vs" else float(cfg.env.get("ts", 0.02))
     if h["noise"] == "ou":
         noise: Any = DecayingOrnsteinUhlenbeckNoise(n, theta=h["ou_theta"], sigma=h["noise_sigma"], dt=dt,
                                                     decay=h["ou_decay"], seed=cfg.seed)
@@ -159,11 +206,14 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
         learning_rate=h["learning_rate"], buffer_size=h["buffer_size"], learning_starts=h["learning_starts"],
         batch_size=h["batch_size"], tau=h["tau"], gamma=h["gamma"], train_freq=h["train_freq"],
         gradient_steps=h["gradient_steps"], action_noise=noise, seed=cfg.seed, device="cpu", verbose=0,
-        policy_kwargs={"net_arch": list(h["net_arch"]), "features_extractor_class": ObservationOnlyExtractor},
+        policy_kwargs={"net_arch": list(h["net_arch"])},
         variant="none" if cfg.variant == "residual" else cfg.variant, penalty_coef=cfg.penalty_coef,
         hp_mode=cfg.hp_mode, random_warmup=cfg.variant != "residual", execute_in_bounds=cfg.execute_in_bounds,
         actor_burn_in=cfg.actor_burn_in if cfg.actor_burn_in is not None else (5000 if cfg.variant == "residual" else 0),
     )
+    dict_obs = isinstance(env.observation_space, gym.spaces.Dict)
+    if dict_obs:
+        kwargs["policy_kwargs"]["features_extractor_class"] = ObservationOnlyExtractor
     if cfg.her:
         from visuomotor.rl.her import AORLDHerReplayBuffer
 
@@ -173,7 +223,7 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
     if cfg.algo == "ddpg":
         kwargs.update(aorld_ddpg_kwargs())
         kwargs["policy_kwargs"]["n_critics"] = 1
-    model = AORLDTD3("MultiInputPolicy", env, **kwargs)
+    model = AORLDTD3("MultiInputPolicy" if dict_obs else "MlpPolicy", env, **kwargs)
     if cfg.variant == "residual":  # residual starts at "follow the expert": zero output layer (Silver et al.)
         for actor in (model.actor, model.actor_target):
             last = [m for m in actor.mu.modules() if isinstance(m, th.nn.Linear)][-1]
@@ -248,7 +298,7 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
 
         def _evaluate(self) -> None:
             if self.eval_env is None:
-                self.eval_env = make_env(cfg)
+                self.eval_env = make_env(cfg, evaluation=True)
             mean, std, fails = evaluate_returns(self.model, self.eval_env, evaluation_seeds(cfg))
             row = {"timesteps": float(self.model.num_timesteps), "mean_return": mean, "std_return": std,
                    "failures": float(fails)}
@@ -285,6 +335,8 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
                 self.bar.set_postfix(post, refresh=False)
             if self.model.num_timesteps % cfg.checkpoint_every == 0:
                 save_checkpoint(self.model, run_dir)
+            if cfg.max_episodes is not None and self.episodes >= cfg.max_episodes:
+                return False
             return not (cfg.stop_at_threshold and self.hit is not None)
 
         def _on_training_end(self) -> None:
@@ -389,6 +441,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
         prior = _truncate_monitor(monitor_csv, done)
         prior_evals = _truncate_evaluations(run_dir / "evaluations.csv", done)
         env = make_env(cfg, monitor_csv, append=True)
+        if hasattr(env.unwrapped, "episode"):  # the DR curriculum continues where the checkpoint was
+            env.unwrapped.episode = len(prior)
         model = AORLDTD3.load(run_dir / "checkpoints" / "model.zip", env=env, device="cpu")
         model.load_replay_buffer(run_dir / "checkpoints" / "replay_buffer.pkl")  # (HER: re-attaches the env)
         import torch as th
@@ -410,7 +464,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
     model.set_logger(configure(str(run_dir / "progress"), formats))
     callback = _callbacks(cfg, run_dir, prior, prior_evals, progress)
     remaining = cfg.total_timesteps - done
-    if remaining > 0 and not (cfg.stop_at_threshold and callback.hit is not None):
+    more_episodes = cfg.max_episodes is None or len(prior) < cfg.max_episodes
+    if remaining > 0 and more_episodes and not (cfg.stop_at_threshold and callback.hit is not None):
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resuming, log_interval=10)
     model.save(run_dir / "model.tmp.zip")
     os.replace(run_dir / "model.tmp.zip", run_dir / "model.zip")
@@ -418,7 +473,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
     episodes = read_monitor(monitor_csv)
     rets = [e["r"] for e in episodes]
     summary = {
-        "algo": cfg.algo, "variant": cfg.variant, "seed": cfg.seed, "timesteps": int(model.num_timesteps),
+        "task": cfg.task, "algo": cfg.algo, "variant": cfg.variant, "seed": cfg.seed, "timesteps": int(model.num_timesteps),
         "episodes": len(episodes), "threshold": cfg.threshold, "window": cfg.window,
         "threshold_on": cfg.threshold_on, "threshold_hit": callback.hit, "eval_threshold_hit": callback.eval_hit,
         "train_threshold_hit": callback.train_hit, "last_eval_return": callback.last_eval,

@@ -1,5 +1,13 @@
 """Serial robot-arm kinematics (DH / modified DH chains) and manufacturers' models."""
 
+from visuomotor.robots.dynamics import (
+    LinkInertia,
+    MassModel,
+    cartesian_mass_matrix,
+    fzi_inertia,
+    iiwa14_inertia,
+    mass_matrix,
+)
 from visuomotor.robots.models import ROBOTS, get_robot, iiwa14_r820, panda, ur10e
 from visuomotor.robots.serial import (
     MANIPULABILITY_EPS,
@@ -13,6 +21,12 @@ from visuomotor.robots.serial import (
 
 __all__ = [
     "MANIPULABILITY_EPS",
+    "LinkInertia",
+    "MassModel",
+    "cartesian_mass_matrix",
+    "fzi_inertia",
+    "iiwa14_inertia",
+    "mass_matrix",
     "ROBOTS",
     "KinematicState",
     "SerialChain",
