@@ -132,3 +132,15 @@ def test_bench_contact_quick_cli_round_trip(tmp_path: Path) -> None:
         assert all(m["max_force_n"] <= 200.0 + 1e-9 for m in case["methods"].values())
     # a rerun with the same configuration skips the finished stages
     assert main(["bench", "contact", "--quick", "--out", str(out), "--stages", "cases"]) == 0
+
+
+def test_seed_sweep_on_ray_collects_case_rmses(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    from visuomotor.bench.contact import sweep_contact
+
+    data = sweep_contact([0, 1], tmp_path, episodes=1, backend="ray", workers=2, progress=False)
+    assert set(data["runs"]) == {"seed0", "seed1"} and set(data["aggregate"]) == {"case1", "case2", "case3", "case4"}
+    assert all(len(a["rmse_tracking_mm"]) == 2 for a in data["aggregate"].values())
+    assert (tmp_path / "seed0" / "cases.json").exists() and (tmp_path / "sweep.json").exists()
+    with pytest.raises(ValueError, match="seeds"):
+        sweep_contact([1, 1], tmp_path)

@@ -102,6 +102,22 @@ def _cmd_bench_contact(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep_contact(args: argparse.Namespace) -> int:
+    from visuomotor.bench.contact import sweep_contact
+
+    try:
+        data = sweep_contact(args.seeds, args.out, episodes=args.episodes, surface=args.surface, reward=args.reward,
+                             preset=args.preset, backend=args.backend, workers=args.workers,
+                             ray_address=args.ray_address, progress=not args.no_progress)
+    except ValueError as exc:
+        print(f"invalid sweep: {exc}", file=sys.stderr)
+        return 2
+    for case, a in data["aggregate"].items():
+        print(f"{case}: median RMSE from contact {a['rmse_tracking_mm_median']} mm over seeds {data['seeds']}")
+    print(f"written: {Path(args.out) / 'sweep.json'}")
+    return 0
+
+
 def _bar(desc: str, enabled: bool) -> tuple[object, object]:
     from tqdm import tqdm
 
@@ -589,6 +605,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     psw = sub.add_parser("sweep", help="grids of training runs", description="Variant × seed grids with one report.")
     swsub = psw.add_subparsers(dest="sweep")
+    _add_sweep_contact(swsub)
     psv = swsub.add_parser("vs", help="AORLD variants × seeds, steps-to-threshold (thesis ch. 3 headline)",
                            description="Writes DIR/sweep.json, DIR/report.md, DIR/report.html and DIR/runs/*.")
     psv.add_argument("--variants", nargs="+", default=None, help="default: none cl hl hf hp residual")
@@ -611,6 +628,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help="re-read the run folders of DIR (e.g. after extending runs) and rewrite sweep.json and the report")
     psv.set_defaults(func=_cmd_sweep_vs)
     return p
+
+
+def _add_sweep_contact(swsub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    psc = swsub.add_parser("contact", help="TD3 seeds on the contact envs with their case-study RMSEs (thesis ch. 4)",
+                           description="One resumable training run per seed, each evaluated on the Table 4.3 cases; "
+                                       "writes DIR/sweep.json.")
+    psc.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    psc.add_argument("--episodes", type=int, default=3000)
+    psc.add_argument("--surface", choices=["planar", "heightmap"], default="planar")
+    psc.add_argument("--reward", default="tracking")
+    psc.add_argument("--preset", choices=["contact_fast", "contact_thesis"], default="contact_fast")
+    psc.add_argument("--backend", choices=["sequential", "processes", "ray"], default="processes")
+    psc.add_argument("--workers", type=int, default=2)
+    psc.add_argument("--ray-address", default=None, help="address of an existing Ray cluster")
+    psc.add_argument("--out", default="out/sweep_contact")
+    psc.add_argument("--no-progress", action="store_true")
+    psc.set_defaults(func=_cmd_sweep_contact)
 
 
 def main(argv: list[str] | None = None) -> int:

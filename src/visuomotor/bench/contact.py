@@ -403,6 +403,64 @@ def run_bounded_trials(cfg: ContactBenchConfig, out: Path) -> dict[str, Any]:
     return res
 
 
+# ----------------------------------------------------------------------------------------------- seed sweep
+def _sweep_one(cfg_json: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    """Train one seed (resuming) and evaluate its policy on the four case studies: a sweep's unit of work."""
+    import torch as th
+
+    from visuomotor.contact.baselines import run_episode
+    from visuomotor.contact.domain import CASE_STUDIES
+    from visuomotor.rl.train import TrainConfig, train
+
+    th.set_num_threads(1)
+    cfg = TrainConfig(**cfg_json)
+    summary = train(cfg, run_dir, resume=True, progress=False)
+    pol = _load_policy(Path(run_dir))
+    env = _env(cfg.task, **{k: v for k, v in cfg.env.items() if k != "dr"})
+    cases = {}
+    for case, c in CASE_STUDIES.items():
+        ep = run_episode(env, pol, seed=123, options={"stiffness": c["stiffness"], "friction": c["friction"]})
+        cases[case] = episode_metrics(ep, env.unwrapped.cfg.ts)
+    out = {"summary": summary, "cases": cases}
+    write_json_atomic(Path(run_dir) / "cases.json", out)
+    return out
+
+
+def sweep_contact(seeds: list[int], out: str | Path, episodes: int = 3000, surface: str = "planar",
+                  reward: str = "tracking", preset: str = "contact_fast", backend: str = "sequential", workers: int = 2,
+                  ray_address: str | None = None, progress: bool = True) -> dict[str, Any]:
+    """TD3 with the curriculum DR for several seeds (one run each, resumable) on the ``sequential``, ``processes``
+    or ``ray`` backend; per-seed case-study RMSEs and their median in ``out/sweep.json``."""
+    from visuomotor.rl.sweep import execute_jobs
+    from visuomotor.rl.train import TrainConfig
+
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ValueError(f"seeds must be distinct non-negative integers, got {seeds}")
+    if surface not in ("planar", "heightmap"):
+        raise ValueError(f"surface must be 'planar' or 'heightmap', got {surface!r}")
+    out = Path(out)
+    task = "contact" if surface == "planar" else "contact_heightmap"
+    jobs = {}
+    for seed in seeds:
+        tc = TrainConfig(task=task, algo="td3", seed=seed, preset=preset, max_episodes=episodes,  # type: ignore[arg-type]
+                         total_timesteps=episodes * 500, env={"reward": reward}, threshold_on="train", eval_every=0,
+                         checkpoint_every=20_000)
+        jobs[f"seed{seed}"] = (tc.model_dump(mode="json"), str(out / f"seed{seed}"))
+    res = execute_jobs(_sweep_one, jobs, backend, workers, ray_address, progress)  # type: ignore[arg-type]
+    agg: dict[str, Any] = {}
+    for case in next(iter(res.values()))["cases"]:
+        vals = [r["cases"][case]["rmse_tracking_mm"] for r in res.values()]
+        ok = [v for v in vals if v is not None]
+        agg[case] = {"rmse_tracking_mm_median": float(np.median(ok)) if ok else None,
+                     "rmse_tracking_mm": vals,
+                     "success": [r["cases"][case]["success"] for r in res.values()]}
+    data = {"seeds": seeds, "episodes": episodes, "surface": surface, "reward": reward, "preset": preset,
+            "backend": backend, "runs": res, "aggregate": agg,
+            "wall_s": {k: r["summary"]["wall_s_this_session"] for k, r in res.items()}}
+    write_json_atomic(out / "sweep.json", data)
+    return data
+
+
 # ----------------------------------------------------------------------------------------------- driver
 def run_contact_bench(cfg: ContactBenchConfig, out: str | Path, stages: tuple[str, ...] | None = None,
                       log: Callable[[str], None] = print) -> dict[str, Any]:
