@@ -149,3 +149,71 @@ def test_goal_env_for_her_passes_checkers_and_recomputes_its_reward() -> None:
     # a relabelled goal = the achieved one: r1 vanishes
     same = u.compute_reward(np.array(ags), np.array(ags), np.array(infos))
     np.testing.assert_allclose(same, [2 * i["r2"] + 4 * i["r3"] for i in infos])
+
+
+def _reference_step(env: VisualServoEnv, q: np.ndarray, action: np.ndarray, prev: np.ndarray,
+                    noise: np.ndarray) -> dict:
+    """One non-terminal step recomposed from the library's public functions (slow, for comparison)."""
+    from visuomotor.robots import manipulability_from_jacobian
+    from visuomotor.servo import AdaptiveGain, Measurement, Servo, make_law
+    from visuomotor.spatial import inverse, thetau_from_rotation
+    from visuomotor.vision import estimate_pose
+
+    c = env.cfg
+    q = np.clip(q + np.clip(action, -1, 1) * env.qd_scale * c.dt, env.robot.q_min, env.robot.q_max)
+    ks = env.robot.kinematics(q)
+    cMo = inverse(ks.wMf @ env.eMc) @ env.wMo
+    uv, _ = env.camera.project_from_pose(cMo, env.points)
+    uv_m = uv + env.noise_std * noise
+    s = env.believed.pixel_to_normalized(uv_m)
+    cMo_est = estimate_pose(s, env.points, previous=prev)
+    Z = env.points @ cMo_est[2, :3] + cMo_est[2, 3]
+    m = Measurement(s, env.s_star, Z, env.Z_star, cMo_est, env.cdMo_est, env.points)
+    experts = []
+    for name in EXPERTS:
+        twist = Servo(make_law(name), AdaptiveGain(*c.expert_gain)).compute(m).twist
+        qd = env._ctrl.command(q, twist, c.dt, kinematics=ks).qd / env.qd_scale
+        experts.append(qd / max(1.0, float(np.abs(qd).max())))
+    half = np.array([c.width / 2, c.height / 2])
+    uvn = ((uv_m - half) / half).ravel()
+    obs = np.concatenate([uvn, uvn - ((env.desired_pixels - half) / half).ravel(), cMo_est[:3, 3] / 0.5,
+                          thetau_from_rotation(cMo_est[:3, :3]) / np.pi, ks.J_flange.ravel(),
+                          (q - env._q_mid) / env._q_half])
+    w = manipulability_from_jacobian(ks.J_world)
+    r1 = -np.linalg.norm(env.camera.pixel_to_normalized(uv) - env.x_star_true, axis=1).sum()
+    r2 = -np.sum(((q - env._q_mid) / (env.robot.q_max - env.robot.q_min)) ** 2) / (2 * env.n)
+    R = env.cdMo[:3, :3].T @ cMo[:3, :3]
+    return {"q": q, "uv_true": uv, "uv_meas": uv_m, "s": s, "cMo": cMo, "cMo_est": cMo_est,
+            "experts": np.array(experts), "obs": np.clip(obs, -10, 10), "w": w,
+            "reward": c.w_f * r1 + c.w_q * r2 + c.w_m * w, "r1": r1, "r2": r2,
+            "pixel_error_rms": np.sqrt(np.mean((uv - env.desired_pixels) ** 2)),
+            "camera_position_error": np.linalg.norm(cMo[:3, 3] - env.cdMo[:3, 3]),
+            "camera_rotation_error": np.arccos(np.clip(0.5 * (np.trace(R) - 1), -1, 1))}
+
+
+def test_compiled_step_equals_the_library_functions_composed() -> None:
+    """The fused step kernel against the public kinematics / camera / pose / servo / DLS functions."""
+    env = VisualServoEnv()
+    rng = np.random.default_rng(3)
+    checked = 0
+    for seed in range(4):
+        env.reset(seed=seed)
+        for t in range(25):
+            a = env.expert_action("hdvs") if t % 2 else rng.uniform(-0.3, 0.3, 7).astype(np.float32)
+            q, prev = env.q.copy(), env._cMo_prev.copy()
+            obs, r, term, _, info = env.step(a)
+            if term:
+                break
+            ref = _reference_step(env, q, a.astype(float), prev, env._noise[env._noise_i - 1])
+            for key in ("q", "uv_true", "uv_meas", "s", "cMo", "cMo_est"):
+                np.testing.assert_allclose(getattr(env, key), ref[key], rtol=1e-9, atol=1e-12, err_msg=key)
+            np.testing.assert_allclose(env.expert_actions, ref["experts"], rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(obs["expert_actions"], ref["experts"].astype(np.float32), rtol=1e-6, atol=1e-7)
+            np.testing.assert_allclose(obs["observation"], ref["obs"].astype(np.float32), rtol=1e-6, atol=1e-7)
+            assert r == pytest.approx(ref["reward"], rel=1e-9) and info["r1"] == pytest.approx(ref["r1"], rel=1e-9)
+            assert info["r2"] == pytest.approx(ref["r2"], rel=1e-9, abs=1e-15)
+            for key in ("pixel_error_rms", "camera_position_error", "camera_rotation_error"):
+                assert info[key] == pytest.approx(ref[key], rel=1e-9, abs=1e-12), key
+            assert info["manipulability"] == pytest.approx(ref["w"], rel=1e-12)
+            checked += 1
+    assert checked >= 40

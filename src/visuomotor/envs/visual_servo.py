@@ -41,11 +41,20 @@ the episode, as if the robot stayed there. ``"none"`` is the thesis as printed.
 **Domain randomization** (all from ``self.np_random``): the start configuration (home ± ``start_joint_range``),
 the tag pose relative to the start camera (so the tag's world pose changes), the believed intrinsics
 (each of px, py, u₀, v₀ off by up to ``miscalibration`` with random sign) and the pixel-noise standard deviation
-(uniform in [0, ``pixel_noise``]). The goal is the teach image of the true camera at ``ᶜ*Mₒ``.
+(uniform in [0, ``pixel_noise``]). The goal is the teach image of the true camera at ``ᶜ*Mₒ``. The pixel noise is
+drawn from ``self.np_random`` in blocks of :attr:`VisualServoEnv.noise_block` steps (standard normals, scaled by
+the episode's standard deviation), so an episode is deterministic given the seed.
+
+**Implementation.** One compiled call per step (:func:`_step`) fuses the forward kinematics, the true and the
+believed projection, the pose estimate, the three experts (their servo-core kernels, the adaptive gain and the
+eye-in-hand DLS kernel), the observation, the reward terms and the termination checks; it composes the kernels of
+the modules that define each part (one implementation each), so the library's public functions give the same
+numbers (``tests/test_rl_env.py`` checks the step against them).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -56,16 +65,26 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from visuomotor._jit import jit
 from visuomotor.camera import PinholeCamera
+from visuomotor.camera.pinhole import _project_pose, _to_normalized
 from visuomotor.features.point import _point_interaction
-from visuomotor.kinematics.eye_in_hand import EyeInHandController
-from visuomotor.robots import get_robot
-from visuomotor.robots.serial import manipulability_from_jacobian
+from visuomotor.kinematics.dls import _MODE_CODES
+from visuomotor.kinematics.eye_in_hand import EyeInHandController, _joint_commands
+from visuomotor.robots import KinematicState, get_robot
+from visuomotor.robots.serial import (
+    _chain_frames,
+    _manipulability,
+    _to_flange_kernel,
+    _world_jacobian_kernel,
+    manipulability_from_jacobian,
+)
+from visuomotor.servo import AdaptiveGain
 from visuomotor.servo.hdvs import _decoupled_direction
 from visuomotor.servo.ibvs import _current_direction
 from visuomotor.servo.pbvs import _pbvs_direction
-from visuomotor.servo import AdaptiveGain
-from visuomotor.spatial import inverse, pose_from_vector, thetau_from_rotation
-from visuomotor.vision import PoseEstimationError, estimate_pose
+from visuomotor.spatial import pose_from_vector
+from visuomotor.spatial.transforms import _inverse, _thetau
+from visuomotor.vision import estimate_pose
+from visuomotor.vision.planar_pose import POSE_OK, _estimate_pose
 
 FloatArray = NDArray[np.float64]
 
@@ -73,6 +92,27 @@ EXPERTS = ("ibvs", "pbvs", "hdvs")
 OBS_DIM = 8 + 8 + 6 + 42 + 7
 OBS_LIMIT = 10.0  # observation entries are clipped to ± this (nominal range ≈ ±1; terminal states may exceed it)
 _MIN_DEPTH = 0.05
+_POSE_ITERATIONS = 20  # Gauss–Newton iterations of the pose estimate (estimate_pose's default)
+
+# ---------------------------------------------------------------------------------------------------------
+# the compiled step
+#
+# The kernel's inputs are the joint vector, the action, the tracked pose and the noise block, plus the env's
+# arrays, grouped by what they hold (built in VisualServoEnv._load_constants / _load_episode); the index
+# names below say which row or entry is which.
+# ---------------------------------------------------------------------------------------------------------
+#: termination codes of :func:`_step` (index into REASONS)
+_OK, _BEHIND, _BORDER, _LOW_W, _JOINT_LIMIT = 0, 1, 2, 3, 4
+REASONS = ("", "behind_camera", "features_near_border", "low_manipulability", "joint_limit")
+# rows of the joint table (8, n), rad and rad/s
+_QMIN, _QMAX, _QDMAX, _QDSCALE, _QLO, _QHI, _QMID, _QHALF = range(8)
+# poses (4, 4, 4): flange→camera, world→tag (episode), true goal ᶜ*Mₒ, its estimate from the teach image
+_EMC, _WMO, _CDMO, _CDMO_EST = range(4)
+# image arrays (3, 4, 2): teach-image pixels, their true normalized coordinates, the believed ones (s*)
+_UV_STAR, _X_STAR, _S_STAR = range(3)
+# the scalar parameter vector
+(_DT, _U_LO, _V_LO, _U_HI, _V_HI, _MIN_W, _GAIN0, _GAIN_INF, _GAIN_SLOPE, _DAMPING, _DAMPING_MODE, _K0,
+ _MARGIN, _WIDTH, _HEIGHT, _NOISE_STD, _N_PAR) = range(17)
 
 
 @jit
@@ -94,10 +134,226 @@ def _all_inside(uv: FloatArray, u_lo: float, v_lo: float, u_hi: float, v_hi: flo
     return True
 
 
-def _angle(Ra: FloatArray, Rb: FloatArray) -> float:
-    """Rotation angle ‖θu‖ of ``Ra Rbᵀ`` (rad), from the trace."""
-    c = 0.5 * (float(np.einsum("ij,ij->", Ra, Rb)) - 1.0)
-    return float(np.arccos(min(1.0, max(-1.0, c))))
+@jit
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one value (NaN stays NaN)."""
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@jit
+def _sense(q: FloatArray, trig_scale: FloatArray, trig_shift: FloatArray, basis: FloatArray, flange_eff: FloatArray,
+           eMc: FloatArray, wMo: FloatArray, points: FloatArray, cam: FloatArray
+           ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]:
+    """The true state at ``q`` (rad): ``(J_world, J_flange, ᶜMₒ, corner pixels (4, 2), smallest depth (m), w)``.
+
+    The chain kernels of :meth:`~visuomotor.robots.serial.SerialChain.kinematics` (flange Jacobians 6 × n in world
+    and flange axes), ``ᶜMₒ = (ʷMf ᶠMc)⁻¹ ʷMₒ`` and the projection of the tag corners by the true,
+    distortion-free camera ``cam = (px, py, u0, v0)`` (:meth:`~visuomotor.camera.PinholeCamera.project_from_pose`).
+    """
+    X = _chain_frames(q, trig_scale, trig_shift, basis, flange_eff)
+    J_world = _world_jacobian_kernel(X)
+    wMf = X[X.shape[0] - 1]
+    J_flange = _to_flange_kernel(J_world, wMf)
+    cMo = _inverse(wMf @ eMc) @ wMo
+    uv, zmin = _project_pose(cMo, points, cam[0], cam[1], cam[2], cam[3], 0, np.zeros(7))
+    return J_world, J_flange, cMo, uv, zmin, _manipulability(J_world)
+
+
+@jit
+def _expert_set(s: FloatArray, s_star: FloatArray, cMo_est: FloatArray, cdMo_est: FloatArray, points: FloatArray,
+                J_flange: FloatArray, J_world: FloatArray, eVc: FloatArray, q: FloatArray, joints: FloatArray,
+                par: FloatArray) -> FloatArray:
+    """Expert joint velocities in the normalized action frame, shape (3, n), rows in :data:`EXPERTS` order.
+
+    The compiled directions of :class:`~visuomotor.servo.IBVS` (current matrix), :class:`~visuomotor.servo.PBVS`
+    and :class:`~visuomotor.servo.HDVS`, the adaptive gain on ``‖d‖∞`` like :class:`~visuomotor.servo.Servo`,
+    and one DLS factorization for the three twists (the kernel of
+    :meth:`~visuomotor.kinematics.eye_in_hand.EyeInHandController.command_many`); then ``q̇ / q̇_scale``, scaled
+    uniformly into [−1, 1] when larger. A law whose direction is not finite, or a pose estimate with a
+    corner behind the camera, gives zeros.
+    """
+    n = q.shape[0]
+    out = np.zeros((3, n))
+    Z = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        Z[i] = points[i, 0] * cMo_est[2, 0] + points[i, 1] * cMo_est[2, 1] + points[i, 2] * cMo_est[2, 2] \
+            + cMo_est[2, 3]
+        if not Z[i] > 0.0:
+            return out
+    D = _expert_directions(s, s_star, Z, cdMo_est @ _inverse(cMo_est))
+    g0, g_inf, slope = par[_GAIN0], par[_GAIN_INF], par[_GAIN_SLOPE]
+    a_g = g0 - g_inf
+    V = np.zeros((3, 6))
+    ok = np.zeros(3, dtype=np.bool_)
+    for k in range(3):
+        ok[k] = np.all(np.isfinite(D[k]))
+        if ok[k]:
+            x = np.max(np.abs(D[k]))
+            lam = a_g * math.exp(-(slope / a_g) * x) + g_inf if a_g >= 1e-12 else g_inf
+            V[k] = -lam * D[k]
+    k0 = par[_K0]
+    QD = _joint_commands(J_flange, J_world, eVc, V, q, par[_DT], par[_DAMPING], int(par[_DAMPING_MODE]), k0,
+                         np.zeros(n), k0 > 0.0, np.zeros((0, 0)), joints[_QMIN], joints[_QMAX], joints[_QDMAX],
+                         par[_MARGIN])[0]
+    for k in range(3):
+        if ok[k]:
+            a = QD[k] / joints[_QDSCALE]
+            peak = np.max(np.abs(a))
+            out[k] = a / peak if peak > 1.0 else a
+    return out
+
+
+@jit
+def _observation(uv: FloatArray, uv_star: FloatArray, T: FloatArray, J_flange: FloatArray, q: FloatArray,
+                 joints: FloatArray, width: float, height: float) -> NDArray[np.float32]:
+    """The 71-vector (see the module docstring) from measured pixels ``uv`` (4, 2), the teach pixels, the tag pose
+    estimate ``T`` (ᶜMₒ), ``J_flange`` (6 × n) and ``q``; clipped to ±:data:`OBS_LIMIT`, float32."""
+    n = q.shape[0]
+    obs = np.empty(OBS_DIM)
+    half = (0.5 * width, 0.5 * height)
+    m = uv.shape[0]
+    for i in range(m):
+        for j in range(2):
+            c = half[j]
+            obs[2 * i + j] = (uv[i, j] - c) / c
+            obs[2 * m + 2 * i + j] = obs[2 * i + j] - (uv_star[i, j] - c) / c
+    k = 4 * m
+    w = _thetau(T[:3, :3].copy())
+    for j in range(3):
+        obs[k + j] = T[j, 3] / 0.5
+        obs[k + 3 + j] = w[j] / np.pi
+    k += 6
+    for r in range(6):
+        for j in range(n):
+            obs[k + r * n + j] = J_flange[r, j]
+    k += 6 * n
+    for j in range(n):
+        obs[k + j] = (q[j] - joints[_QMID, j]) / joints[_QHALF, j]
+    out = np.empty(OBS_DIM, dtype=np.float32)
+    for j in range(OBS_DIM):
+        out[j] = _clip(obs[j], -OBS_LIMIT, OBS_LIMIT)
+    return out
+
+
+@jit
+def _reward_terms(uv_true: FloatArray, q: FloatArray, w: float, cam: FloatArray, x_star: FloatArray,
+                  joints: FloatArray) -> tuple[float, float, float]:
+    """``(r₁, r₂, r₃)`` of eq. 3.8 (module docstring): image error of the true corners in normalized units (the
+    true camera ``cam``), normalized joint-centring cost, manipulability ``w``."""
+    x = _to_normalized(uv_true, cam[0], cam[1], cam[2], cam[3], 0, np.zeros(7))
+    r1 = 0.0
+    for i in range(x.shape[0]):
+        dx, dy = x[i, 0] - x_star[i, 0], x[i, 1] - x_star[i, 1]
+        r1 += math.sqrt(dx * dx + dy * dy)
+    n = q.shape[0]
+    r2 = 0.0
+    for j in range(n):
+        r2 += ((q[j] - joints[_QMID, j]) / (2 * joints[_QHALF, j])) ** 2
+    return -r1, -r2 / (2 * n), w
+
+
+@jit
+def _errors(uv_true: FloatArray, uv_star: FloatArray, cMo: FloatArray, cdMo: FloatArray) -> tuple[float, float, float]:
+    """Diagnostics: RMS pixel error of the true corners, camera position error (m) and rotation angle (rad,
+    from the trace of ᶜ*Rₒ ᶜRₒᵀ) to the goal."""
+    sq = 0.0
+    for i in range(uv_true.shape[0]):
+        for j in range(2):
+            sq += (uv_true[i, j] - uv_star[i, j]) ** 2
+    dp = 0.0
+    tr = 0.0
+    for i in range(3):
+        dp += (cMo[i, 3] - cdMo[i, 3]) ** 2
+        for j in range(3):
+            tr += cdMo[i, j] * cMo[i, j]
+    return math.sqrt(sq / (2 * uv_true.shape[0])), math.sqrt(dp), math.acos(_clip(0.5 * (tr - 1.0), -1.0, 1.0))
+
+
+@jit
+def _step(q: FloatArray, action: FloatArray, prev: FloatArray, has_prev: bool, noise: FloatArray, noise_i: int,
+          trig_scale: FloatArray, trig_shift: FloatArray, basis: FloatArray, flange_eff: FloatArray,
+          joints: FloatArray, poses: FloatArray, eVc: FloatArray, points: FloatArray, image: FloatArray,
+          cams: FloatArray, par: FloatArray):  # noqa: ANN202 (a long tuple, documented below)
+    """One environment step: ``q ← clip(q + clip(a, ±1) ⊙ q̇_scale · Ts)``, then the measurement at the new ``q``.
+
+    Inputs: ``q`` (n,) rad; ``action`` (n,) normalized; ``prev`` the tracked pose estimate ᶜMₒ (used when
+    ``has_prev``); ``noise`` (k, 4, 2) standard normals, row ``noise_i`` used; the chain parameters of
+    :class:`~visuomotor.robots.serial.SerialChain`; ``joints`` (rows ``_QMIN`` …), ``poses`` (``_EMC`` …),
+    ``eVc``, ``points`` (tag corners, m), ``image`` (``_UV_STAR`` …), ``cams`` (true / believed
+    ``(px, py, u0, v0)``) and ``par`` (``_DT`` …).
+
+    Returns ``(finite, status, q, obs (71,) float32, experts float32, experts (3, n), images, poses, noise_used,
+    terms)``: ``finite`` False for a non-finite action (then nothing moved and the rest is meaningless);
+    ``status`` a termination code (:data:`REASONS`); ``images`` (3, 4, 2) = true pixels, measured pixels (the
+    clipped true ones at a failed state), believed normalized features ``s`` (valid when ``status == 0``);
+    ``poses`` (2, 4, 4) = true ᶜMₒ and its estimate (valid when ``status == 0``); ``terms`` =
+    ``(w, r₁, r₂, r₃, pixel RMS, position error, rotation error)``.
+    """
+    n = q.shape[0]
+    finite = True
+    for j in range(n):
+        finite = finite and math.isfinite(action[j])
+    q_new = np.empty(n)
+    for j in range(n):
+        a = _clip(action[j], -1.0, 1.0) if finite else 0.0
+        q_new[j] = _clip(q[j] + a * joints[_QDSCALE, j] * par[_DT], joints[_QMIN, j], joints[_QMAX, j])
+    J_world, J_flange, cMo, uv, zmin, w = _sense(q_new, trig_scale, trig_shift, basis, flange_eff, poses[_EMC],
+                                                 poses[_WMO], points, cams[0])
+    # termination checks, in order (the noise is drawn once the corners are in front of the camera)
+    status = _OK
+    noise_used = False
+    uv_m = uv.copy()
+    if zmin <= _MIN_DEPTH:
+        status = _BEHIND
+    else:
+        std = par[_NOISE_STD]
+        if std > 0.0:
+            noise_used = True
+            uv_m += std * noise[noise_i]
+        if not _all_inside(uv, par[_U_LO], par[_V_LO], par[_U_HI], par[_V_HI]):
+            status = _BORDER
+        elif w < par[_MIN_W]:
+            status = _LOW_W
+        else:
+            for j in range(n):
+                if not (joints[_QLO, j] < q_new[j] < joints[_QHI, j]):
+                    status = _JOINT_LIMIT
+    s = np.zeros_like(uv)
+    cMo_est = np.eye(4)
+    if status == _OK:
+        # the controller's view: believed camera, pose tracked from the previous estimate (or the teach pose)
+        cb = cams[1]
+        s = _to_normalized(uv_m, cb[0], cb[1], cb[2], cb[3], 0, np.zeros(7))
+        found = False
+        if np.all(np.isfinite(s)):
+            cMo_est, pose_status = _estimate_pose(s, points, prev, has_prev, True, _POSE_ITERATIONS)
+            found = pose_status == POSE_OK
+        if not found:  # estimate_pose would raise: keep the last estimate (or the teach pose)
+            cMo_est = prev.copy() if has_prev else poses[_CDMO_EST].copy()
+        experts = _expert_set(s, image[_S_STAR], cMo_est, poses[_CDMO_EST], points, J_flange, J_world, eVc, q_new,
+                              joints, par)
+        T = cMo_est
+    else:
+        # a failed state: the features may be unusable; the true corners stand in, the last estimate is kept
+        width = par[_WIDTH]
+        for i in range(uv.shape[0]):
+            for j in range(2):
+                uv_m[i, j] = _clip(uv[i, j], -2 * width, 3 * width)
+        experts = np.zeros((3, n))
+        T = prev if has_prev else poses[_CDMO_EST]
+    obs = _observation(uv_m, image[_UV_STAR], T, J_flange, q_new, joints, par[_WIDTH], par[_HEIGHT])
+    r1, r2, r3 = _reward_terms(uv, q_new, w, cams[0], image[_X_STAR], joints)
+    rms, pos_err, rot_err = _errors(uv, image[_UV_STAR], cMo, poses[_CDMO])
+    images = np.empty((3, uv.shape[0], 2))
+    images[0], images[1], images[2] = uv, uv_m, s
+    out_poses = np.empty((2, 4, 4))
+    out_poses[0], out_poses[1] = cMo, cMo_est
+    return (finite, status, q_new, obs, experts.astype(np.float32), experts, images, out_poses, noise_used,
+            (w, r1, r2, r3, rms, pos_err, rot_err))
 
 
 class VisualServoConfig(BaseModel):
@@ -145,9 +401,16 @@ class VisualServoConfig(BaseModel):
 
 
 class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
-    """Gymnasium environment of AORLD visual servoing (see the module docstring)."""
+    """Gymnasium environment of AORLD visual servoing (see the module docstring).
+
+    State after each step (fresh arrays): ``q``, ``uv_true`` / ``uv_meas`` (true / measured corner pixels),
+    ``s`` (believed normalized features), ``cMo`` (true tag pose), ``cMo_est`` (its estimate), ``w``
+    (manipulability) and ``expert_actions`` (3, 7); ``ks`` recomputes the kinematics at ``q`` on access.
+    """
 
     metadata = {"render_modes": [], "render_fps": 40}
+    #: steps of pixel noise drawn from ``np_random`` at once (standard normals); 1 draws per step
+    noise_block = 64
 
     def __init__(self, config: VisualServoConfig | dict[str, Any] | None = None, **overrides: Any) -> None:
         super().__init__()
@@ -184,6 +447,9 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         })
         self.action_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         self._state_ready = False
+        self._noise = np.zeros((0, *self.points[:, :2].shape))
+        self._noise_i = 0
+        self._load_constants()
 
     # ------------------------------------------------------------------------------------------ helpers
     def _set_goal(self, cdMo: FloatArray) -> bool:
@@ -201,8 +467,11 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
 
     def _inside(self, uv: FloatArray) -> bool:
         """All corners at least ``border`` (fraction of the image size) away from the image edges."""
+        return _all_inside(uv, *self._border_box())
+
+    def _border_box(self) -> tuple[float, float, float, float]:
         c = self.cfg
-        return _all_inside(uv, c.border * c.width, c.border * c.height, c.width * (1 - c.border), c.height * (1 - c.border))
+        return c.border * c.width, c.border * c.height, c.width * (1 - c.border), c.height * (1 - c.border)
 
     def _sample_start(self) -> None:
         c, rng = self.cfg, self.np_random
@@ -237,95 +506,88 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         self.cdMo_est = estimate_pose(self.s_star, self.points)
         self.Z_star = self.points @ self.cdMo_est[2, :3] + self.cdMo_est[2, 3]
 
-    def _measure(self) -> tuple[bool, str]:
-        """Update the true and measured state at ``self.q``; returns (ok, failure reason)."""
-        ks = self.robot.kinematics(self.q)
-        self.ks = ks
-        wMc = ks.wMf @ self.eMc
-        self.cMo = inverse(wMc) @ self.wMo
-        uv, zmin = self.camera.project_from_pose(self.cMo, self.points)
-        self.uv_true = uv
-        self.w = manipulability_from_jacobian(ks.J_world)
-        if zmin <= _MIN_DEPTH:
-            return False, "behind_camera"
-        uv_m = uv + self.np_random.normal(0.0, self.noise_std, uv.shape) if self.noise_std > 0 else uv
-        self.uv_meas = uv_m
-        if not self._inside(uv):
-            return False, "features_near_border"
-        if self.w < self.cfg.min_manipulability:
-            return False, "low_manipulability"
-        if not (np.all(self.q > self._q_lo) and np.all(self.q < self._q_hi)):
-            return False, "joint_limit"
-        s = self.believed.pixel_to_normalized(uv_m)
-        try:
-            self.cMo_est = estimate_pose(s, self.points, previous=self._cMo_prev)
-        except (PoseEstimationError, np.linalg.LinAlgError):
-            self.cMo_est = self._cMo_prev if self._cMo_prev is not None else self.cdMo_est
-        self._cMo_prev = self.cMo_est
-        self.s = s
-        return True, ""
+    def _load_constants(self) -> None:
+        """The step kernel's arrays that hold for every episode (joint table, scalar parameters)."""
+        c, r, ctrl = self.cfg, self.robot, self._ctrl
+        if ctrl.joint_limit_gain > 0.0 or ctrl.projector != "exact":
+            raise NotImplementedError("the step kernel runs the manipulability task with the exact projector")
+        self._joints = np.stack([r.q_min, r.q_max, r.qd_max, self.qd_scale, self._q_lo, self._q_hi, self._q_mid,
+                                 self._q_half])
+        par = np.zeros(_N_PAR)
+        par[_DT] = c.dt
+        par[[_U_LO, _V_LO, _U_HI, _V_HI]] = self._border_box()
+        par[_MIN_W] = c.min_manipulability
+        par[[_GAIN0, _GAIN_INF, _GAIN_SLOPE]] = c.expert_gain
+        par[_DAMPING], par[_DAMPING_MODE], par[_K0] = ctrl.damping, _MODE_CODES[ctrl.damping_mode], ctrl.null_space_gain
+        par[_MARGIN] = ctrl.joint_limit_margin
+        par[_WIDTH], par[_HEIGHT] = c.width, c.height
+        self._par = par
 
-    def _experts(self) -> FloatArray:
-        """Expert joint velocities at the current state, normalized to the action frame, shape (3, 7).
+    def _load_episode(self) -> None:
+        """Pack the episode's goal, domain and start (drawn by reset) into the step kernel's arrays."""
+        if self.camera.distortion.model != "none" or self.believed.distortion.model != "none":
+            raise NotImplementedError("the step kernel models distortion-free cameras")
+        r = self.robot
+        poses = np.array((self.eMc, self.wMo, self.cdMo, self.cdMo_est), dtype=float)
+        self._image = np.array((self.desired_pixels, self.x_star_true, self.s_star), dtype=float)
+        self._cams = np.array([[cam.px, cam.py, cam.u0, cam.v0] for cam in (self.camera, self.believed)], dtype=float)
+        self._par[_NOISE_STD] = self.noise_std
+        self._kernel_args = (r._trig_scale, r._trig_shift, r._basis, r._flange_eff, self._joints, poses,
+                             self._ctrl.eVc, np.ascontiguousarray(self.points, dtype=float), self._image, self._cams,
+                             self._par)
 
-        The same compiled directions as :class:`~visuomotor.servo.IBVS` (current matrix),
-        :class:`~visuomotor.servo.PBVS` and :class:`~visuomotor.servo.HDVS` in one call, the adaptive gain on
-        ``‖d‖∞`` like :class:`~visuomotor.servo.Servo`, and one DLS factorization for the three twists
-        (:meth:`~visuomotor.kinematics.eye_in_hand.EyeInHandController.command_many`); a test checks this
-        against the per-law ``Servo`` path.
+    def _advance(self, a: FloatArray) -> tuple[int, dict[str, FloatArray], tuple[float, ...]]:
+        """Run the step kernel with normalized action ``a`` (float64, (n,)) and take over its state.
+
+        Returns ``(status, observation dict, terms)`` (see :func:`_step`); ``ValueError`` (nothing changed) for a
+        non-finite action.
         """
-        Z = self.points @ self.cMo_est[2, :3] + self.cMo_est[2, 3]
-        out = np.zeros((len(EXPERTS), self.n))
-        if not np.all(Z > 0.0):
-            return out
-        cdMc = self.cdMo_est @ inverse(self.cMo_est)
-        D = _expert_directions(np.ascontiguousarray(self.s), np.ascontiguousarray(self.s_star), Z,
-                               np.ascontiguousarray(cdMc))
-        ok = np.isfinite(D).all(axis=1)
-        D[~ok] = 0.0
-        g0, ginf, slope = self.cfg.expert_gain
-        a_g = g0 - ginf
-        x = np.abs(D).max(axis=1)
-        lam = a_g * np.exp(-(slope / a_g) * x) + ginf if a_g >= 1e-12 else np.full(3, ginf)
-        V = -lam[:, None] * D
-        for i, cmd in enumerate(self._ctrl.command_many(self.q, V, self.cfg.dt, kinematics=self.ks)):
-            if not ok[i]:
-                continue
-            a = cmd.qd / self.qd_scale
-            peak = float(np.abs(a).max())
-            out[i] = a / peak if peak > 1.0 else a
-        return out
+        if self.noise_std > 0.0 and self._noise_i >= self._noise.shape[0]:
+            self._noise = self.np_random.standard_normal((self.noise_block, *self.points[:, :2].shape))
+            self._noise_i = 0
+        prev = self._cMo_prev
+        finite, status, q, obs, ex32, experts, images, poses, noise_used, terms = _step(
+            self.q, a, self.cdMo_est if prev is None else prev, prev is not None, self._noise, self._noise_i,
+            *self._kernel_args)
+        if not finite:
+            raise ValueError("action must be finite")
+        self._noise_i += noise_used
+        self.q = q
+        self.uv_true, self.uv_meas, s = images
+        self.cMo, cMo_est = poses
+        self.w = terms[0]
+        self.expert_actions = experts
+        if status == _OK:
+            self.s = s
+            self.cMo_est = self._cMo_prev = cMo_est
+        self._obs32 = obs
+        return status, self._observation(obs, ex32), terms
 
-    def _obs(self, terminal: bool = False) -> dict[str, FloatArray]:
-        """The observation dict; at a failed state (features may be unusable) the last estimates are used, the
-        true corners stand in for the measurement and the expert set is all zero."""
-        if terminal:
-            self.uv_meas = np.clip(self.uv_true, -2 * self.cfg.width, 3 * self.cfg.width)
-            T = self._cMo_prev if self._cMo_prev is not None else self.cdMo_est
-            self.expert_actions = np.zeros((len(EXPERTS), self.n))
-        else:
-            T = self.cMo_est
-            self.expert_actions = self._experts()
-        uvn = ((self.uv_meas - self._c_uv) / self._half_wh).ravel()
-        pose = np.concatenate([T[:3, 3] / 0.5, thetau_from_rotation(T[:3, :3]) / np.pi])
-        qn = (self.q - self._q_mid) / self._q_half
-        return self._pack(uvn, pose, qn)
+    def _observation(self, obs: NDArray[np.float32], experts: NDArray[np.float32]) -> dict[str, NDArray[np.float32]]:
+        """The observation dict from the kernel's 71-vector (clipped, float32) and expert set (float32)."""
+        return {"observation": obs, "expert_actions": experts}
 
-    def _pack(self, uvn: FloatArray, pose: FloatArray, qn: FloatArray) -> dict[str, FloatArray]:
-        err = uvn - ((self.desired_pixels - self._c_uv) / self._half_wh).ravel()
-        obs = np.clip(np.concatenate([uvn, err, pose, self.ks.J_flange.ravel(), qn]), -OBS_LIMIT, OBS_LIMIT)
-        return {"observation": obs.astype(np.float32), "expert_actions": self.expert_actions.astype(np.float32)}
+    def _image_term(self, r1: float, obs: NDArray[np.float32]) -> float:
+        """``r₁`` of the reward given the kernel's value (true corners) and the observation vector."""
+        return r1
+
+    def _weigh(self, r1: float, r2: float, r3: float) -> float:
+        """``w_f r₁ + w_q r₂ + w_m r₃`` with the configured sign (before the hold factor)."""
+        c = self.cfg
+        r = c.w_f * r1 + c.w_q * r2 + c.w_m * r3
+        return -r if c.reward_sign == "thesis_literal" else r
 
     def _reward(self) -> tuple[float, dict[str, float]]:
-        c = self.cfg
-        x = self.camera.pixel_to_normalized(self.uv_true)
-        r1 = -float(np.sum(np.linalg.norm(x - self.x_star_true, axis=1)))
-        r2 = -float(np.sum(((self.q - self._q_mid) / (2 * self._q_half)) ** 2)) / (2 * self.n)
-        r3 = float(self.w)
-        r = c.w_f * r1 + c.w_q * r2 + c.w_m * r3
-        if c.reward_sign == "thesis_literal":
-            r = -r
-        return r, {"r1": r1, "r2": r2, "r3": r3}
+        """Reward (eq. 3.8) of the current state from ``uv_true``, ``q`` and ``w`` (the step's own kernel)."""
+        r1, r2, r3 = _reward_terms(np.ascontiguousarray(self.uv_true, dtype=float), self.q, float(self.w),
+                                   self._cams[0], self._image[_X_STAR], self._joints)
+        r1 = self._image_term(r1, self._obs32)
+        return self._weigh(r1, r2, r3), {"r1": r1, "r2": r2, "r3": r3}
+
+    @property
+    def ks(self) -> KinematicState:
+        """Flange pose and Jacobians at the current ``q`` (recomputed on access)."""
+        return self.robot.kinematics(self.q)
 
     # ------------------------------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, FloatArray], dict[str, Any]]:
@@ -335,51 +597,39 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         self._sample_start()
         self._cMo_prev = None
         self.steps = 0
-        ok, why = self._measure()
-        if not ok:  # the start sampler guarantees visibility; this would be a bug
-            raise RuntimeError(f"invalid start state: {why}")
+        self._noise_i = self._noise.shape[0]  # noise is drawn anew from this episode's generator state
+        self._load_episode()
+        status, obs, terms = self._advance(np.zeros(self.n))  # the measurement at the start q
+        if status != _OK:  # the start sampler guarantees visibility; this would be a bug
+            raise RuntimeError(f"invalid start state: {REASONS[status]}")
         self._state_ready = True
-        obs = self._obs()
-        return obs, self._info(0.0, {}, "")
+        return obs, self._info(terms, "")
 
-    def _info(self, r: float, parts: dict[str, float], why: str) -> dict[str, Any]:
-        e_px = self.uv_true - self.desired_pixels
-        return {
-            "pixel_error_rms": float(np.sqrt(np.mean(e_px**2))),
-            "manipulability": float(self.w),
-            "camera_position_error": float(np.linalg.norm(self.cMo[:3, 3] - self.cdMo[:3, 3])),
-            "camera_rotation_error": _angle(self.cdMo[:3, :3], self.cMo[:3, :3]),
-            "termination": why,
-            **{k: float(v) for k, v in parts.items()},
-        }
+    @staticmethod
+    def _info(terms: tuple[float, ...], why: str) -> dict[str, Any]:
+        return {"pixel_error_rms": terms[4], "manipulability": terms[0], "camera_position_error": terms[5],
+                "camera_rotation_error": terms[6], "termination": why}
 
     def step(self, action: FloatArray) -> tuple[dict[str, FloatArray], float, bool, bool, dict[str, Any]]:
         if not self._state_ready:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=float).reshape(-1)
+        a = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (self.n,):
             raise ValueError(f"action must have shape ({self.n},), got {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError("action must be finite")
-        a = np.clip(a, -1.0, 1.0)
-        q_new = np.clip(self.q + a * self.qd_scale * self.cfg.dt, self.robot.q_min, self.robot.q_max)
-        self.q = q_new
+        status, obs, terms = self._advance(a)
         self.steps += 1
-        ok, why = self._measure()
-        r, parts = self._reward()
-        terminated = not ok
+        w, r1, r2, r3, rms, pos_err, rot_err = terms
+        r1 = self._image_term(r1, self._obs32)
+        terminated = status != _OK
         hold = 1.0
         if terminated:
             self._state_ready = False
             if self.cfg.termination_penalty == "hold":
                 hold += max(self.cfg.max_episode_steps - self.steps, 0)
-            obs = self._obs(terminal=True)
-        else:
-            obs = self._obs()
-        r *= hold
-        info = self._info(r, parts, why)
-        info["hold_factor"] = hold
-        return obs, float(r), terminated, False, info
+        info = {"pixel_error_rms": rms, "manipulability": w, "camera_position_error": pos_err,
+                "camera_rotation_error": rot_err, "termination": REASONS[status], "r1": r1, "r2": r2, "r3": r3,
+                "hold_factor": hold}
+        return obs, self._weigh(r1, r2, r3) * hold, terminated, False, info
 
     # ------------------------------------------------------------------------------------------ evaluation helpers
     def expert_action(self, name: str) -> FloatArray:

@@ -71,13 +71,16 @@ class VisualServoGoalEnv(VisualServoEnv):
                 return
         self._set_goal(pose_from_vector(list(self._nominal)))
 
-    def _pack(self, uvn: FloatArray, pose: FloatArray, qn: FloatArray) -> dict[str, FloatArray]:
-        obs = np.clip(np.concatenate([uvn, pose, self.ks.J_flange.ravel(), qn]), -OBS_LIMIT, OBS_LIMIT)
-        goal = ((self.desired_pixels - self._c_uv) / self._half_wh).ravel()
-        return {"observation": obs.astype(np.float32),
-                "achieved_goal": np.clip(uvn, -OBS_LIMIT, OBS_LIMIT).astype(np.float32),
-                "desired_goal": goal.astype(np.float32),
-                "expert_actions": self.expert_actions.astype(np.float32)}
+    def _desired_goal(self) -> NDArray[np.float32]:
+        """The teach-image corners as ``((u − u₀)/(W/2), (v − v₀)/(H/2))`` (8,), float32."""
+        return ((self.desired_pixels - self._c_uv) / self._half_wh).ravel().astype(np.float32)
+
+    def _observation(self, obs: NDArray[np.float32], experts: NDArray[np.float32]) -> dict[str, NDArray[np.float32]]:
+        # the base 71-vector is (corners 8, their error to the goal 8, pose 6, Jacobian 42, joints 7), each clipped
+        return {"observation": np.concatenate((obs[:8], obs[16:])),
+                "achieved_goal": obs[:8].copy(),
+                "desired_goal": self._desired_goal(),
+                "expert_actions": experts}
 
     def _r1_from_goals(self, achieved: FloatArray, desired: FloatArray) -> FloatArray:
         """``r₁`` (normalized image units) from goal vectors (…, 8)."""
@@ -85,22 +88,10 @@ class VisualServoGoalEnv(VisualServoEnv):
         diff = (np.asarray(achieved, dtype=float) - np.asarray(desired, dtype=float)).reshape(*np.shape(achieved)[:-1], 4, 2)
         return -np.sum(np.linalg.norm(diff * scale, axis=-1), axis=-1)
 
-    def _reward(self) -> tuple[float, dict[str, float]]:
-        r, parts = super()._reward()
-        c = self.cfg
-        uvn = ((self.uv_meas - self._c_uv) / self._half_wh).ravel()
-        goal = ((self.desired_pixels - self._c_uv) / self._half_wh).ravel()
-        # from the float32 goal vectors exactly as observed, so that compute_reward reproduces it bit for bit
-        r1 = float(self._r1_from_goals(np.clip(uvn, -OBS_LIMIT, OBS_LIMIT).astype(np.float32), goal.astype(np.float32)))
-        r = c.w_f * r1 + c.w_q * parts["r2"] + c.w_m * parts["r3"]
-        parts["r1"] = r1
-        return (-r if c.reward_sign == "thesis_literal" else r), parts
-
-    def _measure(self) -> tuple[bool, str]:
-        ok, why = super()._measure()
-        if not ok:  # the reward reads the measured corners; a failed state has only the true ones
-            self.uv_meas = np.clip(self.uv_true, -2 * self.cfg.width, 3 * self.cfg.width)
-        return ok, why
+    def _image_term(self, r1: float, obs: NDArray[np.float32]) -> float:
+        # from the float32 goal vectors exactly as observed (the measured corners, clipped), so that
+        # compute_reward reproduces it bit for bit
+        return float(self._r1_from_goals(obs[:8], self._desired_goal()))
 
     def compute_reward(self, achieved_goal: FloatArray, desired_goal: FloatArray, info: Any) -> FloatArray:
         """Vectorized eq. 3.8 for (possibly relabelled) goals; ``info`` is one dict or an array of dicts."""

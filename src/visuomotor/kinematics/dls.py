@@ -79,17 +79,21 @@ def _dls_and_projector(
     else:
         mu = 0.0
     UtX = U.T @ X
-    Y = np.zeros((n, X.shape[1]))
+    c = X.shape[1]
+    Y = np.zeros((n, c))
     P = np.eye(n)
     w = 1.0
-    for k in range(m):
+    for k in range(m):  # rank-one updates written out (np.outer would allocate twice per singular value)
         w *= sigma[k]
-        if mu > 0.0:
-            Y += np.outer(Vt[k], UtX[k] * (sigma[k] / (sigma[k] * sigma[k] + mu)))
-        elif sigma[k] > 1e-6 * sigma[0]:
-            Y += np.outer(Vt[k], UtX[k] / sigma[k])
+        if mu > 0.0 or sigma[k] > 1e-6 * sigma[0]:
+            for j in range(c):
+                y = UtX[k, j] * (sigma[k] / (sigma[k] * sigma[k] + mu)) if mu > 0.0 else UtX[k, j] / sigma[k]
+                for i in range(n):
+                    Y[i, j] += Vt[k, i] * y
         if sigma[k] > threshold * sigma[0]:
-            P -= np.outer(Vt[k], Vt[k])
+            for i in range(n):
+                for j in range(n):
+                    P[i, j] -= Vt[k, i] * Vt[k, j]
     return Y, P, w
 
 

@@ -191,8 +191,10 @@ def _pinv(A: FloatArray, threshold: float) -> FloatArray:
     cutoff = threshold * sigma[0]
     out = np.zeros((A.shape[1], A.shape[0]))
     for k in range(sigma.shape[0]):
-        if sigma[k] > cutoff:
-            out += np.outer(Vt[k], U[:, k]) / sigma[k]
+        if sigma[k] > cutoff:  # out += outer(Vt[k], U[:, k]) / σ_k, without the temporaries
+            for i in range(out.shape[0]):
+                for j in range(out.shape[1]):
+                    out[i, j] += Vt[k, i] * U[j, k] / sigma[k]
     return out
 
 

@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 
 from visuomotor._jit import jit
 from visuomotor.features.point import _point_interaction
-from visuomotor.spatial import homogeneous
 from visuomotor.spatial.transforms import _exp_map
 
 FloatArray = NDArray[np.float64]
@@ -36,35 +35,70 @@ class PoseEstimationError(ValueError):
     """The pose could not be estimated (too few points, degenerate geometry, target behind the camera)."""
 
 
+def _homography_error(s: FloatArray, P: FloatArray) -> str:
+    """Why :func:`homography_pose` cannot use these inputs (``""`` when it can)."""
+    n = P.shape[0]
+    if P.ndim != 2 or P.shape[1] != 3 or n < 4 or s.shape != (n, 2):
+        return f"homography pose needs ≥ 4 points with matching (N, 2) image points, got {n}"
+    if np.max(np.abs(P[:, 2])) > 1e-9 * max(1.0, float(np.abs(P).max())):
+        return "homography pose needs model points in the object z = 0 plane"
+    return ""
+
+
 def homography_pose(s: FloatArray, points_o: FloatArray) -> FloatArray:
     """Closed-form ``cMo`` of a target whose points lie in its ``z = 0`` plane (≥ 4 points, no 3 collinear)."""
-    s = np.asarray(s, dtype=float)
-    P = np.asarray(points_o, dtype=float)
-    n = P.shape[0]
-    if n < 4 or s.shape != (n, 2):
-        raise PoseEstimationError(f"homography pose needs ≥ 4 points with matching (N, 2) image points, got {n}")
-    if np.max(np.abs(P[:, 2])) > 1e-9 * max(1.0, float(np.abs(P).max())):
-        raise PoseEstimationError("homography pose needs model points in the object z = 0 plane")
-    X, Y = P[:, 0], P[:, 1]
-    x, y = s[:, 0], s[:, 1]
-    A = np.zeros((2 * n, 9))
-    A[0::2, 0], A[0::2, 1], A[0::2, 2] = X, Y, 1.0
-    A[0::2, 6], A[0::2, 7], A[0::2, 8] = -x * X, -x * Y, -x
-    A[1::2, 3], A[1::2, 4], A[1::2, 5] = X, Y, 1.0
-    A[1::2, 6], A[1::2, 7], A[1::2, 8] = -y * X, -y * Y, -y
-    _, sv, Vt = np.linalg.svd(A)
-    if sv[-2] < 1e-12 * sv[0]:
+    s = np.ascontiguousarray(s, dtype=float)
+    P = np.ascontiguousarray(points_o, dtype=float)
+    why = _homography_error(s, P)
+    if why:
+        raise PoseEstimationError(why)
+    T, ok = _homography(s, P)
+    if not ok:
         raise PoseEstimationError("degenerate point configuration for the homography")
-    H = Vt[-1].reshape(3, 3)
-    scale = 2.0 / (np.linalg.norm(H[:, 0]) + np.linalg.norm(H[:, 1]))
-    H = H * scale
-    if np.mean(H[2, 0] * X + H[2, 1] * Y + H[2, 2]) < 0:  # the points' depths must be positive (in front)
+    return T
+
+
+@jit
+def _homography(s: FloatArray, P: FloatArray) -> tuple[FloatArray, bool]:
+    """Kernel of :func:`homography_pose` (inputs already validated): ``(cMo, ok)``, ``ok`` False if degenerate.
+
+    DLT ``A h = 0`` (``h`` = rows of ``H``, the right singular vector of the smallest singular value), scale from
+    the mean norm of the first two columns, sign from positive depths, ``R`` re-orthonormalised by SVD.
+    """
+    n = P.shape[0]
+    A = np.zeros((2 * n, 9))
+    for i in range(n):
+        X, Y, x, y = P[i, 0], P[i, 1], s[i, 0], s[i, 1]
+        A[2 * i, 0], A[2 * i, 1], A[2 * i, 2] = X, Y, 1.0
+        A[2 * i, 6], A[2 * i, 7], A[2 * i, 8] = -x * X, -x * Y, -x
+        A[2 * i + 1, 3], A[2 * i + 1, 4], A[2 * i + 1, 5] = X, Y, 1.0
+        A[2 * i + 1, 6], A[2 * i + 1, 7], A[2 * i + 1, 8] = -y * X, -y * Y, -y
+    _, sv, Vt = np.linalg.svd(A)
+    T = np.eye(4)
+    if sv[sv.shape[0] - 2] < 1e-12 * sv[0]:
+        return T, False
+    H = Vt[8].copy().reshape(3, 3)
+    n0 = math.sqrt(H[0, 0] * H[0, 0] + H[1, 0] * H[1, 0] + H[2, 0] * H[2, 0])
+    n1 = math.sqrt(H[0, 1] * H[0, 1] + H[1, 1] * H[1, 1] + H[2, 1] * H[2, 1])
+    H *= 2.0 / (n0 + n1)
+    depth = 0.0
+    for i in range(n):
+        depth += H[2, 0] * P[i, 0] + H[2, 1] * P[i, 1] + H[2, 2]
+    if depth / n < 0.0:  # the points' depths must be positive (in front)
         H = -H
-    r1, r2, t = H[:, 0], H[:, 1], H[:, 2]
-    R = np.column_stack([r1, r2, np.cross(r1, r2)])
-    U, _, Vt = np.linalg.svd(R)
-    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
-    return homogeneous(R, t)
+    R = np.empty((3, 3))
+    for i in range(3):
+        R[i, 0], R[i, 1] = H[i, 0], H[i, 1]
+    R[0, 2] = H[1, 0] * H[2, 1] - H[2, 0] * H[1, 1]  # r1 × r2
+    R[1, 2] = H[2, 0] * H[0, 1] - H[0, 0] * H[2, 1]
+    R[2, 2] = H[0, 0] * H[1, 1] - H[1, 0] * H[0, 1]
+    U, _, Wt = np.linalg.svd(R)
+    D = np.eye(3)
+    D[2, 2] = np.linalg.det(U @ Wt)
+    T[:3, :3] = U @ D @ Wt
+    for i in range(3):
+        T[i, 3] = H[i, 2]
+    return T, True
 
 
 @jit
@@ -152,31 +186,71 @@ def refine_pose(
     return out, rms
 
 
+#: :func:`_estimate_pose` status codes (0 = a pose was found)
+POSE_OK, POSE_DEGENERATE, POSE_BEHIND, POSE_SVD_FAILED, POSE_NO_SEED = 0, 1, 2, 3, 4
+
+
+@jit
+def _estimate_pose(s: FloatArray, P: FloatArray, previous: FloatArray, has_previous: bool, seed: bool,
+                   iterations: int) -> tuple[FloatArray, int]:
+    """Kernel of :func:`estimate_pose` for finite ``s``: ``(cMo, status)``, status ``POSE_OK`` when found.
+
+    ``previous`` seeds the tracking refinement when ``has_previous``; ``seed=False`` forbids the homography seed
+    (the inputs do not allow one). On failure the returned matrix is meaningless and the status says why.
+    """
+    tracked = previous
+    tracked_ok = False
+    rms_tracked = np.inf
+    if has_previous:
+        tracked, rms_tracked, tracked_ok = _refine(s, P, previous.copy(), iterations, 1e-10)
+        if tracked_ok and rms_tracked < TRACKING_RMS:
+            return tracked, POSE_OK
+        if not tracked_ok:
+            rms_tracked = np.inf
+    # no previous pose, or tracking looks suspicious (a wrong local minimum): re-seed and keep the better one
+    if not seed:
+        return tracked, POSE_OK if tracked_ok else POSE_NO_SEED
+    try:
+        H, ok = _homography(s, P)
+        status = POSE_OK if ok else POSE_DEGENERATE
+    except Exception:  # np.linalg.LinAlgError: the SVD did not converge
+        H, status = previous, POSE_SVD_FAILED
+    if status == POSE_OK:
+        cMo, rms, ok = _refine(s, P, H, iterations, 1e-10)
+        if not ok:
+            status = POSE_BEHIND
+    if status != POSE_OK:
+        return tracked, POSE_OK if tracked_ok else status
+    if tracked_ok and rms_tracked < rms:
+        return tracked, POSE_OK
+    return cMo, POSE_OK
+
+
 def estimate_pose(
     s: FloatArray, points_o: FloatArray, previous: FloatArray | None = None, iterations: int = 20
 ) -> FloatArray:
     """``cMo`` from normalized image points ``s`` (N, 2) of model ``points_o`` (N, 3).
 
     Seeds Gauss–Newton with ``previous`` when given (tracking), otherwise with :func:`homography_pose`.
-    Falls back to the homography seed if tracking from ``previous`` fails.
+    Falls back to the homography seed if tracking from ``previous`` fails (or looks like a wrong local minimum,
+    reprojection RMS ≥ :data:`TRACKING_RMS`) and keeps the better of the two.
     """
     s = np.ascontiguousarray(s, dtype=float)
     points_o = np.ascontiguousarray(points_o, dtype=float)
     if not math.isfinite(float(s.sum())):
         raise PoseEstimationError("image points must be finite to estimate a pose")
-    tracked: FloatArray | None = None
-    rms_tracked = np.inf
-    if previous is not None:
-        tracked, rms_tracked, ok = _refine(s, points_o, np.array(previous, dtype=float), int(iterations), 1e-10)
-        if ok and rms_tracked < TRACKING_RMS:
-            return tracked
-        if not ok:
-            tracked, rms_tracked = None, np.inf
-    # no previous pose, or tracking looks suspicious (a wrong local minimum): re-seed and keep the better one
-    try:
-        cMo, rms = refine_pose(s, points_o, homography_pose(s, points_o), iterations=iterations)
-    except (PoseEstimationError, np.linalg.LinAlgError):
-        if tracked is None:
-            raise
-        return tracked
-    return tracked if tracked is not None and rms_tracked < rms else cMo
+    why = _homography_error(s, points_o)
+    has_previous = previous is not None
+    if why and not has_previous:
+        raise PoseEstimationError(why)
+    prev = np.array(previous, dtype=float) if has_previous else np.eye(4)
+    cMo, status = _estimate_pose(s, points_o, prev, has_previous, not why, int(iterations))
+    if status == POSE_NO_SEED:
+        raise PoseEstimationError(why)
+    if status == POSE_DEGENERATE:
+        raise PoseEstimationError("degenerate point configuration for the homography")
+    if status == POSE_BEHIND:
+        raise PoseEstimationError("pose refinement put the target behind the camera")
+    if status == POSE_SVD_FAILED:
+        raise np.linalg.LinAlgError("SVD did not converge")
+    return cMo
