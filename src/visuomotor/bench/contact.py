@@ -183,13 +183,14 @@ def _load_policy(run_dir: Path) -> Any:
 
 # ----------------------------------------------------------------------------------------------- demonstrations
 def make_demonstrators(n: int, seed: int) -> list[Any]:
-    """``n`` imperfect demonstrators: different reaction delays, overshoot, noise, force and speed."""
+    """``n`` imperfect demonstrators: different reaction delays, overshoot, noise, force and speed (fast enough,
+    0.035–0.05 m/s, that every demonstration reaches the end of the path: the region must contain the goal)."""
     from visuomotor.contact.baselines import AdmittanceController, HumanLikeDemonstrator
 
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
-        inner = AdmittanceController(force=float(rng.uniform(3, 10)), speed=float(rng.uniform(0.025, 0.045)),
+        inner = AdmittanceController(force=float(rng.uniform(3, 10)), speed=float(rng.uniform(0.035, 0.05)),
                                      admittance=float(rng.uniform(0.001, 0.004)))
         out.append(HumanLikeDemonstrator(inner, delay_steps=int(rng.integers(2, 9)), omega=float(rng.uniform(8, 16)),
                                          zeta=float(rng.uniform(0.3, 0.8)), noise=float(rng.uniform(0.05, 0.25)),
@@ -202,7 +203,7 @@ def record_demonstrations(cfg: ContactBenchConfig, path: Path) -> list[dict[str,
     from visuomotor.contact.baselines import run_episode
     from visuomotor.contact.demonstrations import save_episodes
 
-    env = _env("contact_heightmap", dr="uniform", reward=cfg.reward, max_episode_steps=cfg.bounded_steps)
+    env = _env("contact_heightmap", dr="uniform", reward=cfg.reward)
     episodes = []
     for i, demo in enumerate(make_demonstrators(cfg.demonstrations, cfg.seed)):
         ep = run_episode(env, demo, seed=10_000 + cfg.seed * 1000 + i)
@@ -500,6 +501,7 @@ def run_contact_bench(cfg: ContactBenchConfig, out: str | Path, stages: tuple[st
                 record_demonstrations(cfg, path)
             eps, _ = load_episodes(path)
             done(stage, {"file": path.name, "episodes": len(eps), "points": int(sum(len(e) for e in eps)),
+                         "reached_end": int(sum(bool(e.attrs.get("success")) for e in eps)),
                          "volumes": workspace_volumes(all_tcp_points(eps))}, t0)
         elif stage == "training":
             done(stage, _train_all(cfg, out, log), t0)
