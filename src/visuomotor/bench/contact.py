@@ -399,7 +399,9 @@ def run_bounded_trials(cfg: ContactBenchConfig, out: Path) -> dict[str, Any]:
                  for k in rows[0]["reward_terms"]}
         res[name] = {"reward_terms": terms, "return": float(np.mean([r["return"] for r in rows])),
                      "success_rate": float(np.mean([r["success"] for r in rows])),
-                     "rmse_tracking_mm": float(np.mean([r["rmse_tracking_mm"] or np.nan for r in rows])),
+                     "rmse_tracking_mm": float(np.nanmean([np.nan if r["rmse_tracking_mm"] is None else r["rmse_tracking_mm"]
+                                                           for r in rows])),
+                     "no_contact_trials": int(sum(r["rmse_tracking_mm"] is None for r in rows)),
                      "max_force_n": float(np.max([r["max_force_n"] for r in rows]))}
     return res
 

@@ -83,6 +83,9 @@ def _section_cases(out: Path, res: dict[str, Any]) -> list[Any]:
         for m in methods]
     blocks.append(Table(["method"] + names, force_rows,
                         "Contact force mean / max (N) from the first contact, and steps where the safety layer acted."))
+    peak = max(m["max_force_n"] for c in names for m in cases[c]["methods"].values())
+    blocks.append(Para(f"Largest force in any case-study episode: {peak:.1f} N (safety limit 200 N).",
+                       "good" if peak <= 200.0 + 1e-9 else "warn"))
     rl = [cases[c]["methods"].get("rl", {}).get("rmse_tracking_mm") for c in names]
     if all(v is not None for v in rl):
         ratios = []
@@ -136,6 +139,7 @@ def _section_training(out: Path, res: dict[str, Any]) -> list[Any]:
         rows.append([name, str(s["episodes"]), str(s["timesteps"]), fmt(s["wall_s_this_session"] / 60, ".1f"),
                      fmt(s["final_moving_average"], ".1f")])
     blocks.append(Table(["run", "episodes", "steps", "wall (min, last session)", "final 20-episode average"], rows,
+                        "A run resumed after an interruption shows the wall time of its last session only. "
                         "Hyper-parameters: preset " + str(res["config"]["preset"]) + ", reward preset "
                         + str(res["config"]["reward"]) + ". Thesis: 3000 episodes in 4.05e5 s (case 1), "
                         "2000 in 2.81e5 s (case 2)."))
