@@ -319,25 +319,33 @@ def _json_arg(text: str | None, name: str) -> dict:
     return val
 
 
-def _cmd_train_vs(args: argparse.Namespace) -> int:
+def _train_run(fields: dict, args: argparse.Namespace, default_out: str) -> tuple[str, dict] | None:
+    """Validate ``fields`` (+ ``--set``) as a TrainConfig and train; ``None`` (after printing why) if invalid."""
     from pydantic import ValidationError
 
     from visuomotor.rl.train import TrainConfig, train
 
+    fields.update(_json_arg(args.set, "--set"))
+    try:
+        cfg = TrainConfig(**fields)
+    except ValidationError as exc:
+        print(f"invalid training configuration:\n{exc}", file=sys.stderr)
+        return None
+    out = args.out or default_out.format(**cfg.model_dump())
+    return out, train(cfg, out, resume=not args.no_resume, progress=not args.no_progress)
+
+
+def _cmd_train_vs(args: argparse.Namespace) -> int:
     fields = {k: v for k, v in {
         "algo": args.algo, "variant": args.variant, "seed": args.seed, "total_timesteps": args.steps,
         "preset": args.preset, "threshold": args.threshold, "checkpoint_every": args.checkpoint_every,
         "tensorboard": args.tensorboard, "env": _json_arg(args.env, "--env"), "penalty_coef": args.penalty_coef,
         "hp_mode": args.hp_mode,
     }.items() if v is not None}
-    fields.update(_json_arg(args.set, "--set"))
-    try:
-        cfg = TrainConfig(**fields)
-    except ValidationError as exc:
-        print(f"invalid training configuration:\n{exc}", file=sys.stderr)
+    run = _train_run(fields, args, "out/train_vs/{algo}-{variant}-s{seed}")
+    if run is None:
         return 2
-    out = args.out or f"out/train_vs/{cfg.algo}-{cfg.variant}-s{cfg.seed}"
-    summary = train(cfg, out, resume=not args.no_resume, progress=not args.no_progress)
+    out, summary = run
     hit = summary["threshold_hit"]
     print(f"{out}: {summary['timesteps']} steps, {summary['episodes']} episodes, final moving average "
           f"{summary['final_moving_average']}, threshold hit: {hit['timesteps'] if hit else 'no'}")
@@ -345,10 +353,6 @@ def _cmd_train_vs(args: argparse.Namespace) -> int:
 
 
 def _cmd_train_contact(args: argparse.Namespace) -> int:
-    from pydantic import ValidationError
-
-    from visuomotor.rl.train import TrainConfig, train
-
     env = _json_arg(args.env, "--env")
     if args.reward is not None:
         env["reward"] = args.reward
@@ -360,14 +364,10 @@ def _cmd_train_contact(args: argparse.Namespace) -> int:
         "threshold": args.threshold, "checkpoint_every": args.checkpoint_every, "tensorboard": args.tensorboard,
         "env": env, "eval_every": args.eval_every, "threshold_on": "train",
     }.items() if v is not None}
-    fields.update(_json_arg(args.set, "--set"))
-    try:
-        cfg = TrainConfig(**fields)
-    except ValidationError as exc:
-        print(f"invalid training configuration:\n{exc}", file=sys.stderr)
+    run = _train_run(fields, args, "out/train_contact/{task}-{algo}-s{seed}")
+    if run is None:
         return 2
-    out = args.out or f"out/train_contact/{cfg.task}-{cfg.algo}-s{cfg.seed}"
-    summary = train(cfg, out, resume=not args.no_resume, progress=not args.no_progress)
+    out, summary = run
     print(f"{out}: {summary['timesteps']} steps, {summary['episodes']} episodes, final moving average "
           f"{summary['final_moving_average']}, last evaluation {summary['last_eval_return']}")
     return 0

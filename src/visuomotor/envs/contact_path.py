@@ -286,15 +286,13 @@ class ContactPathEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         target = np.eye(4)
         target[:3, :3], target[:3, 3] = self._R_tool, p0
         # always from the same seed configuration, so an episode depends only on its own seed, not on history
-        q0 = self.robot.q_home if self._q_nominal is None else self._q_nominal
-        res = solve_ik(self.robot, target, q0, max_iterations=300, limit_margin=0.1, tol_position=1e-7,
-                       tol_orientation=1e-6)
-        if not res.success:
-            res = solve_ik(self.robot, target, self.robot.q_home, max_iterations=1000, limit_margin=0.1,
-                           tol_position=1e-7, tol_orientation=1e-6)
-        if not res.success:
-            raise RuntimeError(f"no IK solution for the start TCP {p0} (m); move the path or the surface")
-        return res.q
+        seeds = [(self.robot.q_home, 1000)] if self._q_nominal is None else [(self._q_nominal, 300), (self.robot.q_home, 1000)]
+        for q0, iterations in seeds:
+            res = solve_ik(self.robot, target, q0, max_iterations=iterations, limit_margin=0.1, tol_position=1e-7,
+                           tol_orientation=1e-6)
+            if res.success:
+                return res.q
+        raise RuntimeError(f"no IK solution for the start TCP {p0} (m); move the path or the surface")
 
     def _sample_params(self, options: dict[str, Any]) -> None:
         cfg = self.cfg
