@@ -399,8 +399,9 @@ def run_bounded_trials(cfg: ContactBenchConfig, out: Path) -> dict[str, Any]:
                  for k in rows[0]["reward_terms"]}
         res[name] = {"reward_terms": terms, "return": float(np.mean([r["return"] for r in rows])),
                      "success_rate": float(np.mean([r["success"] for r in rows])),
-                     "rmse_tracking_mm": float(np.nanmean([np.nan if r["rmse_tracking_mm"] is None else r["rmse_tracking_mm"]
-                                                           for r in rows])),
+                     "rmse_tracking_mm": (float(np.mean(touched)) if (touched := [r["rmse_tracking_mm"] for r in rows
+                                                                                   if r["rmse_tracking_mm"] is not None])
+                                          else None),
                      "no_contact_trials": int(sum(r["rmse_tracking_mm"] is None for r in rows)),
                      "max_force_n": float(np.max([r["max_force_n"] for r in rows]))}
     return res

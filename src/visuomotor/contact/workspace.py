@@ -223,11 +223,13 @@ def closest_points_on_triangles(P: ArrayLike, triangles: ArrayLike) -> tuple[Flo
 # interface
 # ----------------------------------------------------------------------------------------------------------------
 class Workspace(ABC):
-    """A closed 3-D TCP region (m). Subclasses provide ``volume``, ``vertices``/``faces`` and ``contains``;
-    ``project`` and ``distance`` follow from the boundary surface."""
+    """A closed 3-D TCP region (m). Subclasses provide ``volume`` and ``contains`` and set the boundary surface
+    ``_vertices``/``_faces``; ``project`` and ``distance`` follow from it."""
 
     tol: float
     """Absolute containment tolerance (m); default ``1e-10 ×`` the bounding-box diagonal of the points."""
+    _vertices: FloatArray
+    _faces: IntArray
 
     @property
     @abstractmethod
@@ -235,15 +237,15 @@ class Workspace(ABC):
         """Enclosed volume (m³)."""
 
     @property
-    @abstractmethod
     def vertices(self) -> FloatArray:
         """Boundary-surface vertices, shape (V, 3) (m)."""
+        return self._vertices
 
     @property
-    @abstractmethod
     def faces(self) -> IntArray:
         """Boundary triangles as indices into :attr:`vertices`, shape (F, 3), counter-clockwise seen from outside
         (right-hand normal points outward)."""
+        return self._faces
 
     @abstractmethod
     def contains(self, P: ArrayLike) -> BoolArray:
@@ -321,14 +323,6 @@ class ConvexHullWorkspace(Workspace):
     @property
     def volume(self) -> float:
         return float(self.hull.volume)
-
-    @property
-    def vertices(self) -> FloatArray:
-        return self._vertices
-
-    @property
-    def faces(self) -> IntArray:
-        return self._faces
 
     @property
     def halfspaces(self) -> tuple[FloatArray, FloatArray]:
@@ -516,14 +510,6 @@ class AlphaShapeWorkspace(Workspace):
     @property
     def volume(self) -> float:
         return float(np.sum(self._cx.tet_volume[self.kept]))
-
-    @property
-    def vertices(self) -> FloatArray:
-        return self._vertices
-
-    @property
-    def faces(self) -> IntArray:
-        return self._faces
 
     @property
     def hull_volume(self) -> float:

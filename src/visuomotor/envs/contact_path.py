@@ -155,6 +155,21 @@ def _pinv_twist(J: FloatArray, v: FloatArray, damping: float) -> FloatArray:
 
 
 @jit
+def _tcp_over_surface(q: FloatArray, trig_scale: FloatArray, trig_shift: FloatArray, basis: FloatArray,
+                      flange_eff: FloatArray, packed: FloatArray, gx0: float, gy0: float, gres: float
+                      ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    """Frames, TCP position and orientation for ``q``, the surface normal below the TCP and its signed distance."""
+    X = _chain_frames(q, trig_scale, trig_shift, basis, flange_eff)
+    n_link = X.shape[0] - 1
+    p = X[n_link, :3, 3].copy()
+    R = X[n_link, :3, :3].copy()
+    h, gx, gy = bilinear_point(packed, gx0, gy0, gres, p[0], p[1])
+    inv = 1.0 / math.sqrt(gx * gx + gy * gy + 1.0)
+    n = np.array([-gx * inv, -gy * inv, inv])
+    return X, p, R, n, (p[2] - h) * n[2]
+
+
+@jit
 def _robot_contact_step(q: FloatArray, dq_in: FloatArray, direct: bool, trig_scale: FloatArray, trig_shift: FloatArray,
                         basis: FloatArray, flange_eff: FloatArray, q_min: FloatArray, q_max: FloatArray,
                         dq_max: FloatArray, packed: FloatArray, gx0: float, gy0: float, gres: float,
@@ -173,14 +188,8 @@ def _robot_contact_step(q: FloatArray, dq_in: FloatArray, direct: bool, trig_sca
         if abs(dq[i]) * scale > dq_max[i]:
             scale = dq_max[i] / abs(dq[i])
     q_cmd = np.minimum(np.maximum(q + scale * dq, q_min), q_max)
-    X = _chain_frames(q_cmd, trig_scale, trig_shift, basis, flange_eff)
+    X, p_cmd, R, n, phi = _tcp_over_surface(q_cmd, trig_scale, trig_shift, basis, flange_eff, packed, gx0, gy0, gres)
     n_link = X.shape[0] - 1
-    p_cmd = X[n_link, :3, 3].copy()
-    R = X[n_link, :3, :3].copy()
-    h, gx, gy = bilinear_point(packed, gx0, gy0, gres, p_cmd[0], p_cmd[1])
-    inv = 1.0 / math.sqrt(gx * gx + gy * gy + 1.0)
-    n = np.array([-gx * inv, -gy * inv, inv])
-    phi = (p_cmd[2] - h) * n[2]
     safety = False
     fn_max = 0.999 * force_limit / math.sqrt(1.0 + mu * mu)
     if phi < 0.0 and -phi * k_eff > fn_max:  # safety layer: retract vertically to the force limit
@@ -189,13 +198,8 @@ def _robot_contact_step(q: FloatArray, dq_in: FloatArray, direct: bool, trig_sca
         Jn = _world_jacobian_kernel(X)
         up = np.array([0.0, 0.0, dz])
         q_cmd = np.minimum(np.maximum(q_cmd + _pinv_twist(Jn, up, 1e-4), q_min), q_max)
-        X = _chain_frames(q_cmd, trig_scale, trig_shift, basis, flange_eff)
-        p_cmd = X[n_link, :3, 3].copy()
-        R = X[n_link, :3, :3].copy()
-        h, gx, gy = bilinear_point(packed, gx0, gy0, gres, p_cmd[0], p_cmd[1])
-        inv = 1.0 / math.sqrt(gx * gx + gy * gy + 1.0)
-        n = np.array([-gx * inv, -gy * inv, inv])
-        phi = (p_cmd[2] - h) * n[2]
+        X, p_cmd, R, n, phi = _tcp_over_surface(q_cmd, trig_scale, trig_shift, basis, flange_eff, packed, gx0, gy0,
+                                                gres)
         if phi < 0.0 and -phi * k_eff > fn_max:  # second-order remainder: drop the rest exactly in Cartesian space
             p_cmd[2] += (-phi - fn_max / k_eff) / n[2]
             phi = -fn_max / k_eff
