@@ -72,3 +72,32 @@ def test_example_scenarios_run(tmp_path):
     assert outcomes["panda_miscalibrated_hdvs"]["converged"]
     assert outcomes["moving_target_tracking"]["status"] == "tracked"
     assert outcomes["as_coded_preset"]["converged"] and outcomes["as_coded_preset"]["method"] == "hdvs_as_coded"
+
+
+def test_random_suite_cases_with_both_learned_laws():
+    from visuomotor.bench.cases import random_cases, random_nn_cases
+
+    models = {"thesis": "t.npz", "camera": "c.npz", "camera30": "c30.npz"}
+    full = random_cases(True, models)
+    learned = random_nn_cases(True, models)
+    labels = {c.label for c in learned}
+    assert labels == {"hdvs_nn", "hdvs_nn_zeroed", "hdvs_nn_camera", "hdvs_nn_camera30"}
+    assert {c.id for c in learned} <= {c.id for c in full}  # random includes random_nn's cases (deduplicated)
+    cam = next(c for c in learned if c.label == "hdvs_nn_camera")
+    assert cam.scenario["hdvs_nn"] == {"model": "c.npz", "zero_at_goal": True}
+    assert {c.label for c in random_cases(True, "t.npz")} >= {"hdvs_nn", "hdvs_nn_zeroed"}  # a single file: thesis
+
+
+def test_bench_learned_laws_suite(tmp_path):
+    out = tmp_path / "bench"
+    assert main(["bench", "servo", "--quick", "--suites", "random_nn", "--out", str(out), "--no-progress"]) == 0
+    res = json.loads((out / "results.json").read_text())
+    by = {}
+    for r in res["records"]:
+        by.setdefault(r["method"], []).append(r)
+    assert set(by) == {"hdvs_nn", "hdvs_nn_zeroed", "hdvs_nn_camera", "hdvs_nn_camera30"} and len(by["hdvs_nn_camera"]) == 4 * 24
+    # the zeroed networks reach the goal from most starts; the raw network settles off the goal
+    for label in ("hdvs_nn_zeroed", "hdvs_nn_camera", "hdvs_nn_camera30"):
+        assert sum(r["success"] for r in by[label]) >= 0.8 * len(by[label])
+    assert sum(r["success"] for r in by["hdvs_nn"]) < 0.2 * len(by["hdvs_nn"])
+    assert "camera premise" in (out / "report.md").read_text()

@@ -180,3 +180,67 @@ def test_split_ratio_option():
     assert thirds.rmse(X, y)[0] < halves.rmse(X, y)[0]  # the extra cut positions find the kink
     with pytest.raises(ValueError, match="split_ratios"):
         LolimotRegressor(split_ratios=(1.0,)).fit(X, y)
+
+
+def test_premise_transform_partitions_along_an_oblique_direction(tmp_path):
+    rng = np.random.default_rng(9)
+    X = rng.uniform(-1, 1, (3000, 2))
+    u = X[:, 0] + X[:, 1]
+    y = np.abs(u)  # kink along the diagonal: axis-orthogonal splits cannot place it, one on z = x0 + x1 can
+    raw = LolimotRegressor(max_models=2).fit(X, y)
+    T = np.array([[1.0, 1.0]])
+    diag = LolimotRegressor(max_models=2, premise_transform=T).fit(X, y)
+    assert diag.rmse(X, y)[0] < 0.5 * raw.rmse(X, y)[0]
+    assert np.allclose(diag.predict_one(X[3]), diag.predict(X[3:4])[0], atol=1e-12)
+    back = LolimotRegressor.load(diag.save(tmp_path / "t.npz"))
+    assert np.array_equal(back.premise_T_, T) and np.array_equal(back.predict(X), diag.predict(X))
+    with pytest.raises(ValueError, match="premise_transform must be"):
+        LolimotRegressor(premise_transform=np.ones((1, 3))).fit(X, y)
+    with pytest.raises(ValueError, match="either premise_idx or premise_transform"):
+        LolimotRegressor(premise_transform=T, premise_idx=[0]).fit(X, y)
+
+
+def test_global_refit_is_the_least_squares_optimum_for_its_partition():
+    from visuomotor.learn.lolimot import _global_wls, _log_mu, _softmax
+
+    rng = np.random.default_rng(10)
+    X = rng.uniform(-1, 1, (2500, 3))
+    y = np.sin(3 * X[:, 0]) * X[:, 1] + X[:, 2] ** 2
+    local = LolimotRegressor(max_models=8).fit(X, y)
+    glob = LolimotRegressor(max_models=8, refit="global").fit(X, y)
+    assert glob.rmse(X, y)[0] < local.rmse(X, y)[0]
+    # for the final partition no parameter change lowers the training loss: the gradient vanishes
+    t = glob.trees_[0]
+    Z = glob._scale(glob._premise(X))
+    phi = _softmax(_log_mu(Z, t.lo, t.hi, glob.k_sigma))
+    X1 = np.hstack([np.ones((len(X), 1)), X])
+    A = (phi[:, :, None] * X1[:, None, :]).reshape(len(X), -1)
+    grad = A.T @ (A @ t.W.reshape(-1) - y)
+    assert np.max(np.abs(grad)) < 1e-6 * np.max(np.abs(A.T @ y))
+    assert np.allclose(_global_wls(X1, y[:, None], phi, 1e-8, chunk=97)[..., 0], t.W[..., 0], atol=1e-8)
+    with pytest.raises(ValueError, match="refit"):
+        LolimotRegressor(refit="all").fit(X, y)
+
+
+def test_hdvs_noisy_test_copy_and_camera_premise():
+    from visuomotor.features.point import point_interaction
+    from visuomotor.learn.hdvs_data import camera_premise
+    from visuomotor.learn.hdvs_nn import fit_hdvs_model
+
+    d = generate(HDVSDataConfig(n_samples=600, seed=4, noise_px=0.0, test_noise_px=1.0))
+    assert d["X_test_noisy"].shape == d["X_test"].shape
+    dev_px = (d["X_test_noisy"] - d["X_test"]) * 554.256
+    assert 0.8 < dev_px.std() < 1.2  # 1 px per coordinate
+    floor = np.sqrt(np.nanmean((d["y_test_analytic_noisy"] - d["y_test"]) ** 2, axis=0))
+    assert np.all(floor > 0) and np.all(np.isfinite(floor))
+    clean = generate(HDVSDataConfig(n_samples=600, seed=4, noise_px=0.0, test_noise_px=0.0))
+    assert np.allclose(clean["y_test_analytic_noisy"], clean["y_test"], atol=1e-6)  # no noise: the analytic law
+    T = camera_premise(d["meta"]["s_star"], d["meta"]["Z_star"])
+    L = point_interaction(np.array(d["meta"]["s_star"]), np.array(d["meta"]["Z_star"]))
+    assert T.shape == (6, 8) and np.allclose(T @ L, np.eye(6), atol=1e-9)  # z recovers a small displacement
+    m = fit_hdvs_model(d, max_models=3)
+    assert m.n_models_ == [3] * 6 and m.metadata_["premise"] == "camera" and m.refit == "global"
+    thesis = fit_hdvs_model(d, max_models=3, premise="errors", refit="local")
+    assert thesis.premise_T_ is None
+    with pytest.raises(ValueError, match="premise must be"):
+        fit_hdvs_model(d, premise="pixels")

@@ -137,7 +137,8 @@ def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
     try:
         import math
 
-        cfg = HDVSDataConfig(n_samples=args.samples, noise_px=args.noise_px, seed=args.seed,
+        cfg = HDVSDataConfig(n_samples=args.samples, noise_px=args.noise_px, test_noise_px=args.test_noise_px,
+                             seed=args.seed,
                              desired_cdMo=args.desired, tag_size=args.tag_size, depth_range=tuple(args.depth),
                              roll_max=math.radians(args.roll_max_deg), tilt_max=math.radians(args.tilt_max_deg))
     except ValueError as exc:
@@ -151,24 +152,23 @@ def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
 
 
 def _cmd_lolimot_fit(args: argparse.Namespace) -> int:
-    from visuomotor.learn import LolimotRegressor
     from visuomotor.learn.hdvs_data import load_dataset
+    from visuomotor.learn.hdvs_nn import fit_hdvs_model
 
     data = load_dataset(args.data)
     mm = args.max_models[0] if len(args.max_models) == 1 else args.max_models
     try:
-        model = LolimotRegressor(max_models=mm, k_sigma=args.k_sigma, rmse_target=args.rmse_target,
-                                 validation_fraction=args.validation_fraction,
-                                 select="validation" if args.validation_fraction > 0 else "last", n_jobs=args.jobs)
         bar, update = _bar("fit", not args.no_progress)
-        model.fit(data["X_train"], data["y_train"], progress=update, eval_set=(data["X_test"], data["y_test"]))
+        model = fit_hdvs_model(data, max_models=mm, premise=args.premise, refit=args.refit, progress=update,
+                               k_sigma=args.k_sigma, rmse_target=args.rmse_target,
+                               validation_fraction=args.validation_fraction,
+                               select="validation" if args.validation_fraction > 0 else "last", n_jobs=args.jobs)
         bar.close()  # type: ignore[attr-defined]
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    meta = {"dataset": str(args.data), "s_star": data["meta"]["s_star"], "Z_star": data["meta"]["Z_star"],
-            "data_config": data["meta"]["config"], "targets": data["meta"]["targets"]}
-    path = model.save(args.out, metadata=meta)
+    model.metadata_["dataset"] = str(args.data)
+    path = model.save(args.out)
     rmse = model.rmse(data["X_test"], data["y_test"])
     print(f"fitted {model.n_models_} local models in {model.fit_time_s_:.1f} s; test RMSE {', '.join(f'{x:.4f}' for x in rmse)}")
     print(f"wrote {path}")
@@ -464,7 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
     pbs.add_argument("--quick", action="store_true", help="small configuration (minutes instead of tens of minutes)")
     pbs.add_argument("--workers", type=int, default=None, help="worker processes (default: number of cores)")
     pbs.add_argument("--suites", nargs="*", default=None,
-                     help="subset of suites: classic case1 case2 case3 random perf (default: all)")
+                     help="subset of suites: classic case1 case2 case3 random random_nn (the learned laws only) rendered lolimot perf (default: all but random_nn, whose cases random includes)")
     pbs.add_argument("--no-resume", action="store_true", help="ignore DIR/partial.jsonl and start over")
     pbs.add_argument("--no-progress", action="store_true", help="no progress bar")
     pbs.set_defaults(func=_cmd_bench_servo)
@@ -495,6 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
     pg.add_argument("--out", default="out/lolimot/hdvs_data.npz")
     pg.add_argument("--samples", type=int, default=76_000, help="number of samples (thesis: 76000)")
     pg.add_argument("--noise-px", type=float, default=1.0, help="Gaussian input noise on the training split (px)")
+    pg.add_argument("--test-noise-px", type=float, default=1.0,
+                    help="noise of the noisy test copy, on which the analytic law's own noise floor is measured (px)")
     pg.add_argument("--tag-size", type=float, default=0.12, help="tag edge (m)")
     pg.add_argument("--desired", type=float, nargs=6, default=[0.0, 0.0, 0.4, 0.0, 0.0, 0.0],
                     metavar=("TX", "TY", "TZ", "TUX", "TUY", "TUZ"), help="desired pose cdMo (m, rad)")
@@ -510,6 +512,10 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--out", default="out/lolimot/hdvs_lolimot.npz")
     pf.add_argument("--max-models", type=int, nargs="+", default=[10], help="one value, or one per output")
     pf.add_argument("--k-sigma", type=float, default=1.0 / 3.0)
+    pf.add_argument("--premise", choices=["camera", "errors"], default="camera",
+                    help="partition on the camera displacement L(s*)⁺e (ours) or on the raw errors (thesis)")
+    pf.add_argument("--refit", choices=["global", "local"], default="global",
+                    help="re-estimate all local models after each split (ours) or only the two new ones (Nelles)")
     pf.add_argument("--rmse-target", type=float, default=None, help="stop a tree at this training RMSE")
     pf.add_argument("--validation-fraction", type=float, default=0.0,
                     help="> 0: hold out this share of the training split and keep the best number of models")

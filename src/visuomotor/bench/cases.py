@@ -249,9 +249,18 @@ def hdvs_nn_data_config(quick: bool) -> "Any":
     )
 
 
-def random_cases(quick: bool, hdvs_nn_model: str | None = None) -> list[Case]:
-    """The randomized suite; with ``hdvs_nn_model`` (a LoLiMoT file for this goal) the learned HDVS law is added,
-    raw (thesis) and with its output at the goal subtracted."""
+def random_cases(quick: bool, hdvs_nn_model: str | dict[str, str] | None = None,
+                 learned_only: bool = False) -> list[Case]:
+    """The randomized suite. ``hdvs_nn_model`` adds the learned HDVS laws: a LoLiMoT file for this goal, or
+    ``{"thesis": path, "camera": path, "camera30": path}``. The thesis' network (raw-error premise, 10 models)
+    runs raw (``hdvs_nn``) and with its output at the goal subtracted (``hdvs_nn_zeroed``); ours (camera premise,
+    10 models: ``hdvs_nn_camera``; 30 models: ``hdvs_nn_camera30``) run zeroed. ``learned_only`` keeps only the
+    learned laws (suite ``random_nn``)."""
+    models = {"thesis": hdvs_nn_model} if isinstance(hdvs_nn_model, str) else dict(hdvs_nn_model or {})
+    learned = [(lab, models[key], zero) for lab, key, zero in (("hdvs_nn", "thesis", False),
+                                                                ("hdvs_nn_zeroed", "thesis", True),
+                                                                ("hdvs_nn_camera", "camera", True),
+                                                                ("hdvs_nn_camera30", "camera30", True)) if key in models]
     n = 24 if quick else 150
     rng = np.random.default_rng(150)
     starts: list[list[float]] = []
@@ -271,14 +280,18 @@ def random_cases(quick: bool, hdvs_nn_model: str | None = None) -> list[Case]:
             if "miscalibration" in extra:  # signs drawn per start so the suite covers every direction of error
                 signs = np.random.default_rng(10_000 + i).choice([-1.0, 1.0], 4).tolist()
                 base["miscalibration"] = {**extra["miscalibration"], "signs": signs}
-            for label in RANDOM_METHODS:
+            for label in [] if learned_only else RANDOM_METHODS:
                 cases.append(Case(f"random/{axis}/{i}/{label}", "random", axis, label, i, _with_method(base, label),
                                   tags={"start": i}))
-            if hdvs_nn_model is not None:
-                for label, zero in (("hdvs_nn", False), ("hdvs_nn_zeroed", True)):
-                    sc = {**base, "method": "hdvs_nn", "hdvs_nn": {"model": hdvs_nn_model, "zero_at_goal": zero}}
-                    cases.append(Case(f"random/{axis}/{i}/{label}", "random", axis, label, i, sc, tags={"start": i}))
+            for label, path, zero in learned:
+                sc = {**base, "method": "hdvs_nn", "hdvs_nn": {"model": path, "zero_at_goal": zero}}
+                cases.append(Case(f"random/{axis}/{i}/{label}", "random", axis, label, i, sc, tags={"start": i}))
     return cases
+
+
+def random_nn_cases(quick: bool, hdvs_nn_model: str | dict[str, str] | None = None) -> list[Case]:
+    """The randomized suite with the learned HDVS laws only (the analytic laws' rows come from ``random``)."""
+    return random_cases(quick, hdvs_nn_model, learned_only=True)
 
 
 def rendered_cases(quick: bool) -> list[Case]:
@@ -303,4 +316,4 @@ def rendered_cases(quick: bool) -> list[Case]:
 
 
 SUITES = {"classic": classic_cases, "case1": case1_cases, "case2": case2_cases, "case3": case3_cases,
-          "random": random_cases, "rendered": rendered_cases}
+          "random": random_cases, "random_nn": random_nn_cases, "rendered": rendered_cases}

@@ -32,16 +32,18 @@ def _timeit(fn: Any, repeat: int, rounds: int = 5) -> dict[str, float]:
             "p95_us": float(np.percentile(us, 95))}
 
 
-def control_step_timings(repeat: int = 2000, hdvs_nn_model: str | None = None) -> dict[str, Any]:
+def control_step_timings(repeat: int = 2000, hdvs_nn_model: str | dict[str, str] | None = None) -> dict[str, Any]:
     """Per law: time of ``Servo.compute`` + ``EyeInHandController.command`` (FK, Jacobian, DLS, null space,
-    limits) on the Panda at a typical measurement; plus the pose-estimation (tracking) time. With a LoLiMoT
-    model the learned HDVS law is timed too (at a measurement of the goal it was trained for)."""
+    limits) on the Panda at a typical measurement; plus the pose-estimation (tracking) time. With LoLiMoT
+    model(s) (a path, or ``{"thesis": path, "camera": path}``) the learned HDVS laws are timed too (at a
+    measurement of the goal they were trained for)."""
     out: dict[str, Any] = {}
-    if hdvs_nn_model is not None:
+    models = {"thesis": hdvs_nn_model} if isinstance(hdvs_nn_model, str) else dict(hdvs_nn_model or {})
+    for key, path in models.items():
         from visuomotor.learn.hdvs_nn import HDVSNN
         from visuomotor.servo import AdaptiveGain, Servo
 
-        law = HDVSNN(hdvs_nn_model, zero_at_goal=True)
+        law = HDVSNN(path, zero_at_goal=True)
         s_star = law.s_star_train
         ref = Simulation(scenario_from_dict({
             "camera": GAZEBO_CAMERA, "target": {"tag_size": 0.12}, "robot": {"name": "panda"},
@@ -50,7 +52,7 @@ def control_step_timings(repeat: int = 2000, hdvs_nn_model: str | None = None) -
         m_nn = Measurement(s_star + 0.02, s_star, np.full(4, 0.6), np.full(4, 0.6))
         servo_nn, ctrl_nn = Servo(law, AdaptiveGain()), ref.controller
         assert ctrl_nn is not None
-        out["hdvs_nn_zeroed"] = {
+        out["hdvs_nn_zeroed" if key == "thesis" else f"hdvs_nn_{key}"] = {
             "law": _timeit(lambda: servo_nn.compute(m_nn), repeat),
             "law_plus_robot": _timeit(lambda: ctrl_nn.command(ref.q0, servo_nn.compute(m_nn).twist, 0.025), repeat),
         }

@@ -105,20 +105,28 @@ def summarize_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]
     return rows
 
 
-def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -> Path:
-    """Generate data and fit the learned HDVS for the randomized suite (cached in ``DIR/lolimot``); optionally write
-    the LoLiMoT report (Fig. 2.4/2.5 curves, anchors) to ``DIR/lolimot/lolimot.html``."""
+def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -> dict[str, str]:
+    """Generate data and fit the learned HDVS for the randomized suite (cached in ``DIR/lolimot``): ours (camera
+    premise, global estimation; 10 and 30 models per output) and the thesis' configuration (raw-error premise,
+    local estimation, 10 models). Optionally
+    writes the LoLiMoT report (Fig. 2.4/2.5 curves, both configurations, anchors) to ``DIR/lolimot/lolimot.html``.
+    Returns ``{"camera": path, "thesis": path, "camera30": path}``."""
     from dataclasses import asdict
 
     from visuomotor.bench.cases import hdvs_nn_data_config
     from visuomotor.learn import LolimotRegressor
     from visuomotor.learn.hdvs_data import generate, load_dataset, save_dataset
+    from visuomotor.learn.hdvs_nn import fit_hdvs_model
 
     cfg = hdvs_nn_data_config(quick)
     folder = out / "lolimot"
     folder.mkdir(parents=True, exist_ok=True)
-    key = hashlib.sha256(json.dumps(asdict(cfg), sort_keys=True).encode()).hexdigest()[:12]
-    data_path, model_path = folder / f"hdvs_data_{key}.npz", folder / f"hdvs_lolimot_{key}.npz"
+    fit_kwargs = {"max_models": 10, "premise": "camera", "refit": "global", "n_jobs": 2}
+    def key(obj: Any) -> str:
+        return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:12]
+
+    data_path = folder / f"hdvs_data_{key(asdict(cfg))}.npz"
+    model_path = folder / f"hdvs_lolimot_{key([asdict(cfg), fit_kwargs])}.npz"
     if progress:
         print("learned HDVS: generating data and fitting LoLiMoT (cached in", folder, ")…", flush=True)
     data = load_dataset(data_path) if data_path.is_file() else None
@@ -126,15 +134,23 @@ def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -
         data = generate(cfg)
         save_dataset(data, data_path)
     if not model_path.is_file():
-        model = LolimotRegressor(max_models=10, n_jobs=2)
-        model.fit(data["X_train"], data["y_train"], eval_set=(data["X_test"], data["y_test"]))
-        model.save(model_path, metadata={"s_star": data["meta"]["s_star"], "Z_star": data["meta"]["Z_star"],
-                                         "data_config": data["meta"]["config"]})
+        fit_hdvs_model(data, **fit_kwargs).save(model_path)
+    thesis_kwargs = {**fit_kwargs, "premise": "errors", "refit": "local"}
+    thesis_path = folder / f"hdvs_lolimot_{key([asdict(cfg), thesis_kwargs])}.npz"
+    if not thesis_path.is_file():
+        fit_hdvs_model(data, **thesis_kwargs).save(thesis_path)
+    # the closed-loop law may use more local models than the ≤ 10 of the accuracy target: 30 fit in about a minute
+    big_kwargs = {**fit_kwargs, "max_models": 30}
+    big_path = folder / f"hdvs_lolimot_{key([asdict(cfg), big_kwargs])}.npz"
+    if not big_path.is_file():
+        fit_hdvs_model(data, **big_kwargs).save(big_path)
     if with_anchors:
         from visuomotor.bench.lolimot import evaluate
 
-        evaluate(LolimotRegressor.load(model_path), data, folder, anchors=True)
-    return model_path
+        evaluate(LolimotRegressor.load(model_path), data, folder, anchors=True,
+                 variants={"LoLiMoT as in the thesis (raw-error premise, local estimation)":
+                           LolimotRegressor.load(thesis_path)})
+    return {"camera": str(model_path), "thesis": str(thesis_path), "camera30": str(big_path)}
 
 
 def run_servo_bench(
@@ -145,19 +161,20 @@ def run_servo_bench(
     from tqdm import tqdm
 
     out.mkdir(parents=True, exist_ok=True)
-    chosen = suites or [*SUITES, "lolimot", "perf"]
+    chosen = suites or [*(s for s in SUITES if s != "random_nn"), "lolimot", "perf"]  # random has random_nn's cases
     unknown = [s for s in chosen if s not in SUITES and s not in ("perf", "lolimot")]
     if unknown:
         raise ValueError(f"unknown suite(s) {unknown}; accepted: {[*SUITES, 'perf', 'lolimot']}")
-    hdvs_nn_model = None
-    if "random" in chosen or "lolimot" in chosen:
-        hdvs_nn_model = str(_train_hdvs_nn(out, quick, progress, with_anchors="lolimot" in chosen))
+    hdvs_nn_models: dict[str, str] | None = None
+    if {"random", "random_nn", "lolimot"} & set(chosen):
+        hdvs_nn_models = _train_hdvs_nn(out, quick, progress, with_anchors="lolimot" in chosen)
     cases = []
     for name in chosen:
-        if name == "random":
-            cases += SUITES[name](quick, hdvs_nn_model)
+        if name in ("random", "random_nn"):
+            cases += SUITES[name](quick, hdvs_nn_models)
         elif name in SUITES:
             cases += SUITES[name](quick)
+    cases = list({c.id: c for c in cases}.values())  # random and random_nn share the learned laws' cases
     partial = out / "partial.jsonl"
     from visuomotor import __version__
 
@@ -212,7 +229,7 @@ def run_servo_bench(
 
         if progress:
             print("timing control steps and simulator throughput (single process)…", flush=True)
-        perf = {"control_step": control_step_timings(500 if quick else 2000, hdvs_nn_model),
+        perf = {"control_step": control_step_timings(500 if quick else 2000, hdvs_nn_models),
                 "simulator": simulator_throughput(1000 if quick else 3000, 3 if quick else 7),
                 "rendered_loop": rendered_loop_rate(100 if quick else 400),
                 "detection_sweep": detection_sweep((0.3, 0.8) if quick else (0.3, 0.5, 0.8, 1.2))}

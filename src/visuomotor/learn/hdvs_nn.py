@@ -18,11 +18,38 @@ equilibrium; both are benchmarked.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
 from visuomotor.learn.lolimot import LolimotRegressor
 from visuomotor.servo.base import ControlLaw, FloatArray, Measurement
+
+
+PREMISES = ("camera", "errors")
+
+
+def fit_hdvs_model(data: dict[str, Any], max_models: int | Sequence[int] = 10, premise: str = "camera",
+                   refit: str = "global", progress: Any = None, **kwargs: Any) -> LolimotRegressor:
+    """Fit the six HDVS networks on a dataset of :func:`visuomotor.learn.hdvs_data.generate`.
+
+    ``premise="errors"`` with ``refit="local"`` is the thesis' network (partition on the 8 raw errors, Nelles'
+    local estimation). The default, ``premise="camera"`` (partition on ``L(s*)⁺ e``, see
+    :func:`~visuomotor.learn.hdvs_data.camera_premise`) with ``refit="global"``, is ours: the same model class
+    (local linear models in ``e`` with normalized Gaussian validities), split along the camera's degrees of
+    freedom and with jointly estimated local models. The goal (``s_star``, ``Z_star``) is stored with the model.
+    """
+    from visuomotor.learn.hdvs_data import camera_premise
+
+    if premise not in PREMISES:
+        raise ValueError(f"premise must be one of {PREMISES}, got {premise!r}")
+    meta = data["meta"]
+    T = camera_premise(meta["s_star"], meta["Z_star"]) if premise == "camera" else None
+    model = LolimotRegressor(max_models=max_models, refit=refit, premise_transform=T, **kwargs)
+    model.fit(data["X_train"], data["y_train"], progress=progress, eval_set=(data["X_test"], data["y_test"]))
+    model.metadata_ = {"s_star": meta["s_star"], "Z_star": meta["Z_star"], "data_config": meta["config"],
+                       "targets": meta.get("targets"), "premise": premise}
+    return model
 
 
 class GoalMismatch(ValueError):

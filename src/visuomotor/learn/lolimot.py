@@ -8,7 +8,9 @@ Model (thesis eqs. 2.27–2.29 with the denominator typo of errata A18 corrected
     μ_i(z) = \exp\Big(-\tfrac12 \sum_j \frac{(z_j - c_{ij})^2}{σ_{ij}^2}\Big)
 
 ``x`` are the consequent inputs (regressors of the local linear models), ``z`` the premise inputs (those the
-input space is partitioned on); by default both are all inputs. Each local model owns an axis-aligned
+input space is partitioned on); by default both are all inputs. ``premise_transform`` (a fixed ``(q, d)`` matrix
+``T``) partitions on ``z = T x`` instead: a linear change of the coordinates the axis-orthogonal splits act on
+(Nelles' premise/consequent separation; the HDVS network uses the camera displacement ``L(s*)⁺ e``). Each local model owns an axis-aligned
 rectangle of the (scaled) premise space with centre ``c`` and ``σ = k_σ·width`` (``k_σ = 1/3``).
 
 Training (greedy, axis-orthogonal; :meth:`LolimotRegressor.fit`):
@@ -19,7 +21,10 @@ Training (greedy, axis-orthogonal; :meth:`LolimotRegressor.fit`):
    weighted least squares (``√Φ``-weighted rows, ridge ``λ·tr(XᵀQX)/(p+1)`` not penalising the offset), all
    validities are renormalised, the other models keep their parameters; children with fewer than
    ``min_eff_samples`` effective samples (``Σ Φ``) are inadmissible;
-4. the split with the smallest global loss is kept; repeat until ``max_models`` or the training RMSE target;
+4. the split with the smallest global loss is kept; with ``refit="global"`` all local models are then
+   re-estimated jointly (one least-squares problem in all ``M(p+1)`` parameters, Nelles' global estimation;
+   ``"local"``, the default, keeps the parameters of the other models); repeat until ``max_models`` or the
+   training RMSE target;
 5. optionally the number of models minimising the validation RMSE is selected afterwards (the curves of thesis
    Figs. 2.4–2.5 are kept in :attr:`LolimotRegressor.history_`).
 
@@ -48,7 +53,7 @@ from numpy.typing import ArrayLike, NDArray
 from visuomotor._jit import jit
 
 FloatArray = NDArray[np.float64]
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2 adds premise_transform and refit; version-1 files still load
 _SIGMA_FLOOR = 1e-9
 
 
@@ -92,6 +97,29 @@ def _wls(X1: FloatArray, Y: FloatArray, phi: FloatArray, ridge: float) -> FloatA
     return np.linalg.solve(A, Xw.T @ Y)
 
 
+def _global_wls(X1: FloatArray, Y: FloatArray, phi: FloatArray, ridge: float, chunk: int = 8192) -> FloatArray:
+    """All local models at once: ``min Σ_n (y_n − Σ_i Φ_i(z_n) x1_nᵀ w_i)² + λ Σ_i ‖slopes_i‖²`` → ``(M, p+1, k)``.
+
+    The normal equations are accumulated over row chunks, so memory stays ``O(chunk·M·(p+1))``.
+    """
+    n, p1 = X1.shape
+    m = phi.shape[1]
+    G = np.zeros((m * p1, m * p1))
+    b = np.zeros((m * p1, Y.shape[1]))
+    for a in range(0, n, chunk):
+        A = (phi[a:a + chunk, :, None] * X1[a:a + chunk, None, :]).reshape(-1, m * p1)
+        G += A.T @ A
+        b += A.T @ Y[a:a + chunk]
+    lam = ridge * float(np.trace(G)) / G.shape[0]
+    D = np.tile(np.r_[0.0, np.ones(p1 - 1)], m)
+    G[np.diag_indices_from(G)] += lam * D + 1e-12 * max(float(np.trace(G)) / G.shape[0], 1.0)
+    try:
+        W = np.linalg.solve(G, b)
+    except np.linalg.LinAlgError:
+        W = np.linalg.lstsq(G, b, rcond=None)[0]
+    return W.reshape(m, p1, Y.shape[1])
+
+
 class LolimotRegressor:
     """Scikit-learn-style LoLiMoT regressor.
 
@@ -105,6 +133,11 @@ class LolimotRegressor:
         select: ``"validation"`` keeps the number of models with the lowest validation RMSE, ``"last"`` keeps all.
         shared_partition: one partition for all outputs instead of one tree per output.
         premise_idx / consequent_idx: input columns for the partition / for the local linear models.
+        premise_transform: ``(q, d)`` matrix ``T``; the partition acts on ``z = T x`` (all ``d`` inputs) instead
+            of on input columns (exclusive with ``premise_idx``). Stored with the model.
+        refit: ``"local"`` (Nelles: only the two new models are estimated after a split) or ``"global"``
+            (after every adopted split all local models are re-estimated jointly; better fit for the same
+            partition, at ``O(N·M²(p+1)²)`` per split).
         random_state: seed of the validation split (training itself is deterministic).
         n_jobs: processes growing the per-output trees in parallel (1: in this process).
         split_ratios: where a rectangle may be cut along a dimension, as fractions of its width (Nelles: halves;
@@ -126,6 +159,8 @@ class LolimotRegressor:
         random_state: int = 0,
         n_jobs: int = 1,
         split_ratios: Sequence[float] = (0.5,),
+        premise_transform: ArrayLike | None = None,
+        refit: str = "local",
     ) -> None:
         self.max_models = max_models
         self.k_sigma = k_sigma
@@ -140,6 +175,8 @@ class LolimotRegressor:
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.split_ratios = split_ratios
+        self.premise_transform = premise_transform
+        self.refit = refit
 
     # ------------------------------------------------------------------------------------------ checks
     def _check_params(self, n_outputs: int) -> list[int]:
@@ -158,6 +195,8 @@ class LolimotRegressor:
             raise ValueError(f"validation_fraction must be within [0, 0.9), got {self.validation_fraction}")
         if self.select not in ("last", "validation"):
             raise ValueError(f"select must be 'last' or 'validation', got {self.select!r}")
+        if self.refit not in ("local", "global"):
+            raise ValueError(f"refit must be 'local' or 'global', got {self.refit!r}")
         if self.select == "validation" and self.validation_fraction <= 0.0:
             raise ValueError("select='validation' needs validation_fraction > 0")
         return [int(m) for m in mm]
@@ -198,9 +237,17 @@ class LolimotRegressor:
         for name, idx in (("premise_idx", self.premise_), ("consequent_idx", self.consequent_)):
             if idx.size == 0 or idx.min() < 0 or idx.max() >= d:
                 raise ValueError(f"{name} must index the {d} input columns, got {idx.tolist()}")
+        self.premise_T_ = None
+        if self.premise_transform is not None:
+            if self.premise_idx is not None:
+                raise ValueError("give either premise_idx or premise_transform, not both")
+            T = np.asarray(self.premise_transform, dtype=float)
+            if T.ndim != 2 or T.shape[1] != d or T.shape[0] < 1 or not np.all(np.isfinite(T)):
+                raise ValueError(f"premise_transform must be a finite (q, {d}) matrix with q ≥ 1, got shape {T.shape}")
+            self.premise_T_ = T
         n_out = Y.shape[1]
         max_models = self._check_params(1 if self.shared_partition else n_out)
-        Zall = X[:, self.premise_]
+        Zall = self._premise(X)
         self.z_min_ = Zall.min(axis=0)
         self.z_max_ = Zall.max(axis=0)
         span = self.z_max_ - self.z_min_
@@ -220,10 +267,10 @@ class LolimotRegressor:
         if eval_set is not None:
             Xe = self._check_X(eval_set[0], d, "eval_set X")
             Ye = np.asarray(eval_set[1], dtype=float).reshape(Xe.shape[0], -1)
-            Ze = np.clip(self._scale(Xe[:, self.premise_]), 0.0, 1.0)
+            Ze = np.clip(self._scale(self._premise(Xe)), 0.0, 1.0)
             X1e = np.hstack([np.ones((Xe.shape[0], 1)), Xe[:, self.consequent_]])
         else:
-            Ze, X1e, Ye = np.zeros((0, len(self.premise_))), np.zeros((0, X1.shape[1])), np.zeros((0, Y.shape[1]))
+            Ze, X1e, Ye = np.zeros((0, Z.shape[1])), np.zeros((0, X1.shape[1])), np.zeros((0, Y.shape[1]))
         min_eff = self.min_eff_samples if self.min_eff_samples is not None else 2.0 * X1.shape[1]
         groups = [list(range(n_out))] if self.shared_partition else [[j] for j in range(n_out)]
         total = sum(max_models[g] - 1 for g in range(len(groups)))
@@ -327,6 +374,10 @@ class LolimotRegressor:
             logmu = np.concatenate([logmu[:, keep], new_cols], axis=1)
             locals_ = [locals_[i] for i in keep] + [la, lb]
             phi, pred = phi_t, pred_t
+            if self.refit == "global":
+                tree.W = _global_wls(X1, Y, phi, self.ridge)
+                locals_ = [X1 @ tree.W[i] for i in range(tree.n_models)]
+                pred = sum(phi[:, [i]] * locals_[i] for i in range(tree.n_models))
             record(phi, pred)
             if tick is not None:
                 tick()
@@ -336,6 +387,10 @@ class LolimotRegressor:
         return tree
 
     # ------------------------------------------------------------------------------------------ predict
+    def _premise(self, X: FloatArray) -> FloatArray:
+        T = getattr(self, "premise_T_", None)
+        return X[:, self.premise_] if T is None else X @ T.T
+
     def _scale(self, Z: FloatArray) -> FloatArray:
         return (Z - self.z_min_) / (self.z_max_ - self.z_min_)
 
@@ -347,7 +402,7 @@ class LolimotRegressor:
         """Predictions ``(N,)`` or ``(N, k)``; premise inputs are clipped to the training box (see module doc)."""
         self._check_fitted()
         X = self._check_X(X, self.n_features_in_)
-        Z = np.clip(self._scale(X[:, self.premise_]), 0.0, 1.0)
+        Z = np.clip(self._scale(self._premise(X)), 0.0, 1.0)
         X1 = np.hstack([np.ones((X.shape[0], 1)), X[:, self.consequent_]])
         out = np.empty((X.shape[0], self.n_outputs_))
         for tree, cols in zip(self.trees_, self.groups_):
@@ -362,9 +417,7 @@ class LolimotRegressor:
             raise ValueError(f"x must be {self.n_features_in_} finite values, got shape {x.shape}")
         if not hasattr(self, "_packed"):
             self._pack()
-        z = np.clip((x[self.premise_] - self.z_min_) / (self.z_max_ - self.z_min_), 0.0, 1.0)
-        x1 = np.concatenate(([1.0], x[self.consequent_]))
-        out = _predict_packed(z, x1, *self._packed, self.n_outputs_)
+        out = _predict_packed(x, *self._packed, self.n_outputs_)
         return out[0] if self.single_output_ else out
 
     def _pack(self) -> None:
@@ -380,7 +433,15 @@ class LolimotRegressor:
                 W[:, group] = tree.W[i]
                 Ws.append(W)
                 tree_id.append(t)
-        self._packed = (np.array(cs), np.array(ss), np.array(Ws), np.array(tree_id, dtype=np.int64), len(self.trees_))
+        d = self.n_features_in_
+        T = getattr(self, "premise_T_", None)
+        if T is None:  # a selection matrix for premise columns
+            T = np.zeros((len(self.premise_), d))
+            T[np.arange(len(self.premise_)), np.asarray(self.premise_, dtype=int)] = 1.0
+        self._packed = (np.ascontiguousarray(T, dtype=float), np.asarray(self.z_min_, dtype=float),
+                        1.0 / (np.asarray(self.z_max_, dtype=float) - np.asarray(self.z_min_, dtype=float)),
+                        np.asarray(self.consequent_, dtype=np.int64),
+                        np.array(cs), np.array(ss), np.array(Ws), np.array(tree_id, dtype=np.int64), len(self.trees_))
 
     def score(self, X: ArrayLike, y: ArrayLike) -> float:
         """Coefficient of determination R² (averaged uniformly over outputs, like scikit-learn)."""
@@ -419,7 +480,8 @@ class LolimotRegressor:
         File format (version 1): ``meta`` — a JSON string with ``format``, ``format_version``, the
         constructor parameters, ``n_features_in``, ``n_outputs``, ``single_output``, ``groups`` (output columns of
         each tree) and the user ``metadata``; ``premise``, ``consequent`` (int arrays); ``z_min``, ``z_max``
-        (premise scaling), ``x_min``, ``x_max`` (training box); per tree ``t``: ``tree{t}_lo``, ``tree{t}_hi``
+        (premise scaling), ``x_min``, ``x_max`` (training box), ``premise_transform`` ((q, d), only when the
+        partition acts on ``z = T x``); per tree ``t``: ``tree{t}_lo``, ``tree{t}_hi``
         ((M, q) rectangles in the scaled premise space) and ``tree{t}_W`` ((M, p+1, k) local parameters, offset
         first).
         """
@@ -433,14 +495,17 @@ class LolimotRegressor:
                        "min_eff_samples": self.min_eff_samples, "validation_fraction": self.validation_fraction,
                        "select": self.select, "shared_partition": self.shared_partition,
                        "random_state": self.random_state, "n_jobs": self.n_jobs,
-                       "split_ratios": list(self.split_ratios)},
+                       "split_ratios": list(self.split_ratios), "refit": self.refit},
             "n_features_in": self.n_features_in_, "n_outputs": self.n_outputs_, "single_output": self.single_output_,
-            "groups": self.groups_, "history": self.history_, "metadata": metadata or {},
+            "groups": self.groups_, "history": self.history_,
+            "metadata": metadata if metadata is not None else (getattr(self, "metadata_", None) or {}),
             "fit_time_s": getattr(self, "fit_time_s_", None),
         }
         arrays: dict[str, Any] = {"meta": np.array(json.dumps(meta)), "premise": self.premise_,
                                   "consequent": self.consequent_, "z_min": self.z_min_, "z_max": self.z_max_,
                                   "x_min": self.x_min_, "x_max": self.x_max_}
+        if getattr(self, "premise_T_", None) is not None:
+            arrays["premise_transform"] = self.premise_T_
         for t, tree in enumerate(self.trees_):
             arrays[f"tree{t}_lo"], arrays[f"tree{t}_hi"], arrays[f"tree{t}_W"] = tree.lo, tree.hi, tree.W
         tmp = p.with_name(p.name + ".tmp.npz")
@@ -453,10 +518,13 @@ class LolimotRegressor:
         """Read a model written by :meth:`save`."""
         with np.load(Path(path), allow_pickle=False) as f:
             meta = json.loads(str(f["meta"]))
-            if meta.get("format") != "visuomotor.lolimot" or meta.get("format_version") != FORMAT_VERSION:
-                raise ValueError(f"{path} is not a visuomotor LoLiMoT file of format version {FORMAT_VERSION}")
+            if meta.get("format") != "visuomotor.lolimot" or meta.get("format_version") not in (1, FORMAT_VERSION):
+                raise ValueError(f"{path} is not a visuomotor LoLiMoT file of format version 1 or {FORMAT_VERSION}")
             params = meta["params"]
-            model = cls(**params, premise_idx=f["premise"].tolist(), consequent_idx=f["consequent"].tolist())
+            T = f["premise_transform"] if "premise_transform" in f.files else None
+            model = cls(**params, premise_idx=None if T is not None else f["premise"].tolist(),
+                        consequent_idx=f["consequent"].tolist(), premise_transform=T)
+            model.premise_T_ = T
             model.n_features_in_ = meta["n_features_in"]
             model.n_outputs_ = meta["n_outputs"]
             model.single_output_ = meta["single_output"]
@@ -473,9 +541,20 @@ class LolimotRegressor:
 
 
 @jit
-def _predict_packed(z: FloatArray, x1: FloatArray, C: FloatArray, inv_s: FloatArray, W: FloatArray,
+def _predict_packed(x: FloatArray, T: FloatArray, z_min: FloatArray, inv_span: FloatArray,
+                    consequent: NDArray[np.int64], C: FloatArray, inv_s: FloatArray, W: FloatArray,
                     tree_id: NDArray[np.int64], n_trees: int, n_out: int) -> FloatArray:
     M, q = C.shape
+    z = np.empty(q)
+    for j in range(q):  # premise z = T x, scaled to the training box and clipped to it
+        acc = 0.0
+        for k in range(x.shape[0]):
+            acc += T[j, k] * x[k]
+        z[j] = min(max((acc - z_min[j]) * inv_span[j], 0.0), 1.0)
+    x1 = np.empty(consequent.shape[0] + 1)
+    x1[0] = 1.0
+    for k in range(consequent.shape[0]):
+        x1[k + 1] = x[consequent[k]]
     logmu = np.empty(M)
     for i in range(M):
         acc = 0.0
