@@ -317,3 +317,5 @@ def rendered_cases(quick: bool) -> list[Case]:
 
 SUITES = {"classic": classic_cases, "case1": case1_cases, "case2": case2_cases, "case3": case3_cases,
           "random": random_cases, "random_nn": random_nn_cases, "rendered": rendered_cases}
+# what `bench servo` runs without --suites: random_nn is left out because random includes its cases
+DEFAULT_SUITES = [*(s for s in SUITES if s != "random_nn"), "lolimot", "perf"]

@@ -438,12 +438,12 @@ def _error_row(ctx: _Ctx, ids: list[tuple[str, str]], name: str, caption: str) -
 
 # ==== 1. header ====================================================================================================
 def _section_header(ctx: _Ctx) -> list[Block]:
-    from visuomotor.bench.cases import SUITES
+    from visuomotor.bench.cases import DEFAULT_SUITES
 
     cfg = ctx.results.get("config") or {}
     quick = bool(cfg.get("quick"))
     suites = list(cfg.get("suites") or [])
-    every = [*SUITES, "perf"]
+    every = DEFAULT_SUITES
     machine = ctx.results.get("machine") or {}
     wall = _num(ctx.results.get("wall_time_s"))
     cmd = "visuomotor bench servo" + (" --quick" if quick else "") + " --out DIR"

@@ -19,7 +19,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from visuomotor.bench.cases import SUITES, Case
+from visuomotor.bench.cases import DEFAULT_SUITES, SUITES, Case
 from visuomotor.bench.stats import describe, wilson_interval
 from visuomotor.io import write_json_atomic
 
@@ -108,9 +108,8 @@ def summarize_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]
 def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -> dict[str, str]:
     """Generate data and fit the learned HDVS for the randomized suite (cached in ``DIR/lolimot``): ours (camera
     premise, global estimation; 10 and 30 models per output) and the thesis' configuration (raw-error premise,
-    local estimation, 10 models). Optionally
-    writes the LoLiMoT report (Fig. 2.4/2.5 curves, both configurations, anchors) to ``DIR/lolimot/lolimot.html``.
-    Returns ``{"camera": path, "thesis": path, "camera30": path}``."""
+    local estimation, 10 models). Optionally writes the LoLiMoT report (Fig. 2.4/2.5 curves, both 10-model
+    configurations, anchors) to ``DIR/lolimot/lolimot.html``. Returns ``{"camera": path, "thesis": path, "camera30": path}``."""
     from dataclasses import asdict
 
     from visuomotor.bench.cases import hdvs_nn_data_config
@@ -121,36 +120,34 @@ def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -
     cfg = hdvs_nn_data_config(quick)
     folder = out / "lolimot"
     folder.mkdir(parents=True, exist_ok=True)
-    fit_kwargs = {"max_models": 10, "premise": "camera", "refit": "global", "n_jobs": 2}
+    ours = {"max_models": 10, "premise": "camera", "refit": "global", "n_jobs": 2}
+    configs = {"camera": ours, "thesis": {**ours, "premise": "errors", "refit": "local"},
+               # the closed-loop law may use more local models than the ≤ 10 of the accuracy target
+               "camera30": {**ours, "max_models": 30}}
+
     def key(obj: Any) -> str:
         return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:12]
 
     data_path = folder / f"hdvs_data_{key(asdict(cfg))}.npz"
-    model_path = folder / f"hdvs_lolimot_{key([asdict(cfg), fit_kwargs])}.npz"
     if progress:
         print("learned HDVS: generating data and fitting LoLiMoT (cached in", folder, ")…", flush=True)
     data = load_dataset(data_path) if data_path.is_file() else None
     if data is None:
         data = generate(cfg)
         save_dataset(data, data_path)
-    if not model_path.is_file():
-        fit_hdvs_model(data, **fit_kwargs).save(model_path)
-    thesis_kwargs = {**fit_kwargs, "premise": "errors", "refit": "local"}
-    thesis_path = folder / f"hdvs_lolimot_{key([asdict(cfg), thesis_kwargs])}.npz"
-    if not thesis_path.is_file():
-        fit_hdvs_model(data, **thesis_kwargs).save(thesis_path)
-    # the closed-loop law may use more local models than the ≤ 10 of the accuracy target: 30 fit in about a minute
-    big_kwargs = {**fit_kwargs, "max_models": 30}
-    big_path = folder / f"hdvs_lolimot_{key([asdict(cfg), big_kwargs])}.npz"
-    if not big_path.is_file():
-        fit_hdvs_model(data, **big_kwargs).save(big_path)
+    paths = {}
+    for name, kwargs in configs.items():
+        path = folder / f"hdvs_lolimot_{key([asdict(cfg), kwargs])}.npz"
+        if not path.is_file():
+            fit_hdvs_model(data, **kwargs).save(path)
+        paths[name] = str(path)
     if with_anchors:
         from visuomotor.bench.lolimot import evaluate
 
-        evaluate(LolimotRegressor.load(model_path), data, folder, anchors=True,
+        evaluate(LolimotRegressor.load(paths["camera"]), data, folder, anchors=True,
                  variants={"LoLiMoT as in the thesis (raw-error premise, local estimation)":
-                           LolimotRegressor.load(thesis_path)})
-    return {"camera": str(model_path), "thesis": str(thesis_path), "camera30": str(big_path)}
+                           LolimotRegressor.load(paths["thesis"])})
+    return paths
 
 
 def run_servo_bench(
@@ -161,7 +158,7 @@ def run_servo_bench(
     from tqdm import tqdm
 
     out.mkdir(parents=True, exist_ok=True)
-    chosen = suites or [*(s for s in SUITES if s != "random_nn"), "lolimot", "perf"]  # random has random_nn's cases
+    chosen = suites or list(DEFAULT_SUITES)
     unknown = [s for s in chosen if s not in SUITES and s not in ("perf", "lolimot")]
     if unknown:
         raise ValueError(f"unknown suite(s) {unknown}; accepted: {[*SUITES, 'perf', 'lolimot']}")

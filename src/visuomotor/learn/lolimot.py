@@ -10,8 +10,9 @@ Model (thesis eqs. 2.27–2.29 with the denominator typo of errata A18 corrected
 ``x`` are the consequent inputs (regressors of the local linear models), ``z`` the premise inputs (those the
 input space is partitioned on); by default both are all inputs. ``premise_transform`` (a fixed ``(q, d)`` matrix
 ``T``) partitions on ``z = T x`` instead: a linear change of the coordinates the axis-orthogonal splits act on
-(Nelles' premise/consequent separation; the HDVS network uses the camera displacement ``L(s*)⁺ e``). Each local model owns an axis-aligned
-rectangle of the (scaled) premise space with centre ``c`` and ``σ = k_σ·width`` (``k_σ = 1/3``).
+(Nelles' premise/consequent separation; the HDVS network uses the camera displacement ``L(s*)⁺ e``). Each local
+model owns an axis-aligned rectangle of the (scaled) premise space with centre ``c`` and ``σ = k_σ·width``
+(``k_σ = 1/3``).
 
 Training (greedy, axis-orthogonal; :meth:`LolimotRegressor.fit`):
 
