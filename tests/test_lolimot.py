@@ -141,6 +141,8 @@ def test_lolimot_cli_round_trip(tmp_path):
     assert res["n_models"] == [3] * 6 and len(res["test_rmse"]) == 6 and res["fit_s"] > 0
     assert "test_rmse" in res["history"][0][0]  # Fig. 2.4/2.5 curves recorded
     assert (rep / "lolimot.html").is_file() and (rep / "lolimot_rmse_translational.png").is_file()
+    assert len(res["analytic_noisy_rmse"]) == 6 and all(0 < x < 1 for x in res["analytic_noisy_rmse"])
+    assert "<h3>With 1.0 px noise on the test inputs" in (rep / "lolimot.html").read_text()
     loaded = LolimotRegressor.load(model)
     assert loaded.metadata_["s_star"] and len(loaded.metadata_["s_star"]) == 4
     assert main(["lolimot", "generate", "--out", str(data), "--samples", "5", "--no-progress"]) == 2

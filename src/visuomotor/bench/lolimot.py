@@ -231,6 +231,8 @@ def _html(md: str) -> str:
             body.append(f"<h1>{html.escape(line[2:])}</h1>")
         elif line.startswith("## "):
             body.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("### "):
+            body.append(f"<h3>{html.escape(line[4:])}</h3>")
         elif line.startswith("!["):
             src = line[line.index("(") + 1: line.rindex(")")]
             body.append(f'<img src="{html.escape(src)}" style="max-width:100%">')
