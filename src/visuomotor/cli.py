@@ -138,8 +138,7 @@ def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
         import math
 
         cfg = HDVSDataConfig(n_samples=args.samples, noise_px=args.noise_px, test_noise_px=args.test_noise_px,
-                             seed=args.seed,
-                             desired_cdMo=args.desired, tag_size=args.tag_size, depth_range=tuple(args.depth),
+                             seed=args.seed, desired_cdMo=args.desired, tag_size=args.tag_size, depth_range=tuple(args.depth),
                              roll_max=math.radians(args.roll_max_deg), tilt_max=math.radians(args.tilt_max_deg))
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)

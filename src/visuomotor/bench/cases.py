@@ -249,6 +249,11 @@ def hdvs_nn_data_config(quick: bool) -> "Any":
     )
 
 
+def learned_models(hdvs_nn_model: str | dict[str, str] | None) -> dict[str, str]:
+    """The learned-law files by configuration: a single path is the thesis' network."""
+    return {"thesis": hdvs_nn_model} if isinstance(hdvs_nn_model, str) else dict(hdvs_nn_model or {})
+
+
 def random_cases(quick: bool, hdvs_nn_model: str | dict[str, str] | None = None,
                  learned_only: bool = False) -> list[Case]:
     """The randomized suite. ``hdvs_nn_model`` adds the learned HDVS laws: a LoLiMoT file for this goal, or
@@ -256,7 +261,7 @@ def random_cases(quick: bool, hdvs_nn_model: str | dict[str, str] | None = None,
     runs raw (``hdvs_nn``) and with its output at the goal subtracted (``hdvs_nn_zeroed``); ours (camera premise,
     10 models: ``hdvs_nn_camera``; 30 models: ``hdvs_nn_camera30``) run zeroed. ``learned_only`` keeps only the
     learned laws (suite ``random_nn``)."""
-    models = {"thesis": hdvs_nn_model} if isinstance(hdvs_nn_model, str) else dict(hdvs_nn_model or {})
+    models = learned_models(hdvs_nn_model)
     learned = [(lab, models[key], zero) for lab, key, zero in (("hdvs_nn", "thesis", False),
                                                                 ("hdvs_nn_zeroed", "thesis", True),
                                                                 ("hdvs_nn_camera", "camera", True),

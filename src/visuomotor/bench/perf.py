@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from visuomotor.bench.cases import GAZEBO_CAMERA, LABELS, THESIS_METHODS
+from visuomotor.bench.cases import GAZEBO_CAMERA, LABELS, THESIS_METHODS, learned_models
 from visuomotor.camera.pinhole import project_points
 from visuomotor.servo import Measurement
 from visuomotor.sim.loop import Simulation
@@ -35,14 +35,13 @@ def _timeit(fn: Any, repeat: int, rounds: int = 5) -> dict[str, float]:
 def control_step_timings(repeat: int = 2000, hdvs_nn_model: str | dict[str, str] | None = None) -> dict[str, Any]:
     """Per law: time of ``Servo.compute`` + ``EyeInHandController.command`` (FK, Jacobian, DLS, null space,
     limits) on the Panda at a typical measurement; plus the pose-estimation (tracking) time. With LoLiMoT
-    model(s) (a path, or ``{"thesis": path, "camera": path}``) the learned HDVS laws are timed too (at a
-    measurement of the goal they were trained for)."""
-    out: dict[str, Any] = {}
-    models = {"thesis": hdvs_nn_model} if isinstance(hdvs_nn_model, str) else dict(hdvs_nn_model or {})
-    for key, path in models.items():
-        from visuomotor.learn.hdvs_nn import HDVSNN
-        from visuomotor.servo import AdaptiveGain, Servo
+    model(s) (a path, or ``{"thesis": path, "camera": path, "camera30": path}``) the learned HDVS laws are timed
+    too (at a measurement of the goal they were trained for)."""
+    from visuomotor.learn.hdvs_nn import HDVSNN
+    from visuomotor.servo import AdaptiveGain, Servo
 
+    out: dict[str, Any] = {}
+    for key, path in learned_models(hdvs_nn_model).items():
         law = HDVSNN(path, zero_at_goal=True)
         s_star = law.s_star_train
         ref = Simulation(scenario_from_dict({

@@ -11,8 +11,8 @@ that every corner stays visible), the depth uniformly in ``depth_range``, the ro
 camera velocity per unit gain, m/s and rad/s) are computed with the exact pose. The gain stays outside the
 network, so a model serves any gain schedule. Inputs of the training split get pixel noise; the test split is
 clean (it measures how well the network reproduces the analytic law). A noisy copy of the test inputs
-(``X_test_noisy``, ``test_noise_px``, 1 px by default) comes with ``y_test_analytic_noisy``: the analytic HDVS computed from those noisy
-points with a pose estimated from them, as a controller would run it. Its error against ``y_test`` is the
+(``X_test_noisy``, ``test_noise_px``, 1 px by default) comes with ``y_test_analytic_noisy``: the analytic HDVS
+computed from those noisy points with a pose estimated from them, as a controller would run it. Its error against ``y_test`` is the
 analytic law's own noise floor, the yardstick for a network fed noisy features.
 
 :func:`camera_premise` gives the premise coordinates the HDVS networks partition on (beyond the thesis, which
