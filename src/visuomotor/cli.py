@@ -40,6 +40,9 @@ def _cmd_servo(args: argparse.Namespace) -> int:
     if args.scenario is None:
         print("error: --scenario FILE is required (or --example to print one)", file=sys.stderr)
         return 2
+    if args.latency is not None and args.backend != "mujoco":
+        print("error: --latency needs --backend mujoco (the kinematic loop has no perception latency)", file=sys.stderr)
+        return 2
     try:
         sc = load_scenario(args.scenario)
         if args.method is not None or args.render or args.video:
@@ -50,9 +53,20 @@ def _cmd_servo(args: argparse.Namespace) -> int:
                 data["render"] = {**data.get("render", {}), "enabled": True}
                 if args.video:
                     data["render"]["video"] = str(Path(args.out) / "run.gif")
+                if args.backend == "mujoco":  # the dynamic backend takes its perception from dynamics.detection
+                    data["dynamics"] = {**(data.get("dynamics") or {}), "detection": "rendered"}
             sc = scenario_from_dict(data)
-        result = simulate(sc)
+        if args.backend == "mujoco":
+            from visuomotor.sim.dynamic_loop import simulate_dynamic
+
+            result = simulate_dynamic(sc, args.latency)
+        else:
+            result = simulate(sc)
+            result.summary["backend"] = "kinematic"
     except (ScenarioError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:  # MuJoCo or its OpenGL backend unavailable (mujoco backend, rendering)
         print(f"error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -66,6 +80,15 @@ def _cmd_servo(args: argparse.Namespace) -> int:
         f"{s['method']}: {s['status']} after {s['iterations']} iterations, final Σe² = {s['final_error']:.3g}, "
         f"final pose error {1000 * s['final_position_error_m']:.2f} mm / {s['final_orientation_error_deg']:.3f}°"
     )
+    if s.get("backend") == "mujoco":
+        rtf = s.get("real_time_factor")
+        print(
+            f"mujoco backend: latency {s['latency_frames']} frame(s), {s['detection']} detection, physics step "
+            f"{1000 * s['physics_dt']:.3g} ms, real-time factor {rtf:.3g}; limit monitor: torque saturation "
+            f"{s['torque_saturation_steps']}, joint range {s['joint_range_violation_steps']}, joint speed "
+            f"{s['joint_speed_violation_steps']} physics steps (peak |τ|/τ_max {s['peak_torque_ratio']:.2f})"
+            if rtf is not None else "mujoco backend"
+        )
     print(f"wrote {out / 'run.json'}")
     return 0 if s["success"] else 1
 
@@ -451,6 +474,13 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--render", action="store_true",
                     help="rendered perception: AprilTag corners detected in MuJoCo images (robot scenarios)")
     ps.add_argument("--video", action="store_true", help="with --render: write DIR/run.gif with overlays")
+    ps.add_argument("--backend", choices=("kinematic", "mujoco"), default="kinematic",
+                    help="kinematic: joint velocities integrated perfectly (default); mujoco: the camera arm in "
+                         "MuJoCo dynamics under joint impedance, perception from the scenario's dynamics block "
+                         "(needs a robot)")
+    ps.add_argument("--latency", type=int, metavar="N",
+                    help="with --backend mujoco: the controller uses the detection of N control periods earlier "
+                         "(0-10; overrides dynamics.latency_frames)")
     ps.add_argument("--example", action="store_true", help="print an example scenario file and exit")
     ps.set_defaults(func=_cmd_servo)
 

@@ -387,3 +387,59 @@ def cartesian_mass_matrix(
         raise ValueError("J H^-1 J^T is singular (kinematic singularity): no Cartesian mass matrix at this q")
     L = np.linalg.inv(A)
     return 0.5 * (L + L.T)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# approximate models of the other arms (link masses + geometry)
+# ---------------------------------------------------------------------------------------------------------
+#: Published link masses (kg), link 1 … link n. Panda: the identified masses of Gaz, Cognetti, Oliva,
+#: Robuffo Giordano, De Luca, "Dynamic identification of the Franka Emika Panda robot with retrieval of feasible
+#: parameters using penalty-based optimization", IEEE RA-L 4(4), 2019. UR10e: Universal Robots' "DH parameters for
+#: calculations of kinematics and dynamics" table. iiwa: the iiwa_stack URDF values above.
+LINK_MASSES: dict[str, tuple[float, ...]] = {
+    "panda": (4.970684, 0.646926, 3.228604, 3.587895, 1.225946, 1.666555, 0.735522),
+    "ur10e": (7.369, 13.051, 3.989, 2.1, 1.98, 0.615),
+    "iiwa": tuple(m for m, _, _ in _IIWA14_URDF_LINKS),
+}
+
+
+def segment_inertia(robot: SerialChain, masses: Sequence[float], radius: float = 0.05) -> tuple[LinkInertia, ...]:
+    r"""Approximate link inertias from the kinematic table: link *i* is a uniform solid cylinder of mass
+    ``masses[i]`` and ``radius`` (m) on the segment from the origin of joint frame *i* to the origin of joint
+    frame *i+1* (the flange for the last link), expressed in joint frame *i*.
+
+    Both ends are fixed in link *i* (joint *i+1* turns about an axis through its own origin), so the segment is
+    taken at ``q = 0``. A zero-length segment becomes a solid sphere of ``radius`` at the frame origin. For a
+    cylinder of length ℓ about the axis ``u``: :math:`I = m\,(r^2/2)\,uu^\top + m\,(3r^2 + ℓ^2)/12\,(I_3 - uu^\top)`.
+    Good enough for a dynamic simulation whose controller compensates the same model; not identified parameters.
+    """
+    masses = np.asarray(masses, dtype=float)
+    if masses.shape != (robot.n,) or not np.all(np.isfinite(masses)) or np.any(masses < 0):
+        raise ValueError(f"masses must be {robot.n} finite values >= 0 kg, got {masses}")
+    if not (math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be finite and > 0 m, got {radius}")
+    X = robot.fk_all(np.zeros(robot.n))
+    links = []
+    for i in range(robot.n):
+        p = np.linalg.solve(X[i], X[i + 1])[:3, 3]  # next origin in frame i
+        length = float(np.linalg.norm(p))
+        m = float(masses[i])
+        if length < 1e-6:
+            links.append(LinkInertia(m, np.zeros(3), 0.4 * m * radius**2 * np.eye(3)))
+            continue
+        u = p / length
+        uu = np.outer(u, u)
+        inertia = m * 0.5 * radius**2 * uu + m * (3 * radius**2 + length**2) / 12.0 * (np.eye(3) - uu)
+        links.append(LinkInertia(m, 0.5 * p, inertia))
+    return tuple(links)
+
+
+def link_inertias(name: str, robot: SerialChain) -> tuple[LinkInertia, ...]:
+    """Inertial data of a built-in arm (``"panda"``, ``"iiwa"``, ``"ur10e"``) in ``robot``'s joint frames, without
+    a tool: the iiwa_stack URDF values for the iiwa, :func:`segment_inertia` with :data:`LINK_MASSES` otherwise."""
+    if name == "iiwa":
+        return iiwa14_inertia(tool_length=float(robot.d[-1]), tool_mass=0.0)
+    if name not in LINK_MASSES:
+        raise ValueError(f"no inertial data for robot {name!r}; accepted: {', '.join(sorted(LINK_MASSES))}")
+    radius = {"panda": 0.06, "ur10e": 0.075}[name]
+    return segment_inertia(robot, LINK_MASSES[name], radius)

@@ -50,7 +50,8 @@ def panda(base: ArrayLike | None = None) -> SerialChain:
 
     The flange is ``T_z(0.107)`` from frame 7 (the hand, if mounted, is a further −π/4 about z and is not
     part of this model). At ``q = 0`` the flange origin is at (0.088, 0, 0.926) m in the base.
-    ``q_home = (0, −π/4, 0, −3π/4, 0, π/2, π/4)`` is Franka's "ready" pose.
+    ``q_home = (0, −π/4, 0, −3π/4, 0, π/2, π/4)`` is Franka's "ready" pose. Joint torque limits
+    ``tau_max = (87, 87, 87, 87, 12, 12, 12)`` N·m (FCI "Limits for Panda").
     """
     return SerialChain(
         name="Franka Emika Panda",
@@ -65,6 +66,7 @@ def panda(base: ArrayLike | None = None) -> SerialChain:
         flange=_translation_z(0.107),
         base=_base(base),
         q_home=np.array([0.0, -_PI / 4, 0.0, -3 * _PI / 4, 0.0, _PI / 2, _PI / 4]),
+        tau_max=np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]),
     )
 
 
@@ -95,7 +97,7 @@ def iiwa14_r820(tool_length: float = 0.126, base: ArrayLike | None = None) -> Se
         base: ``wMb``.
 
     Limits: ±(170, 120, 170, 120, 170, 120, 175)° and (85, 85, 100, 75, 130, 135, 135)°/s, converted to
-    rad and rad/s. At ``q = 0`` the arm stands straight up and the flange is at (0, 0, 0.36 + 0.42 + 0.40 +
+    rad and rad/s; maximum axis torques (320, 320, 176, 176, 110, 40, 40) N·m. At ``q = 0`` the arm stands straight up and the flange is at (0, 0, 0.36 + 0.42 + 0.40 +
     ``tool_length``) m, a singular configuration (A1, A3, A5, A7 collinear); ``q_home = (0, 0.6, 0, −1.4, 0,
     1.2, 0)`` rad is a bent, well-conditioned pose.
     """
@@ -115,6 +117,7 @@ def iiwa14_r820(tool_length: float = 0.126, base: ArrayLike | None = None) -> Se
         qd_max=np.array([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0]) * deg,
         base=_base(base),
         q_home=np.array([0.0, 0.6, 0.0, -1.4, 0.0, 1.2, 0.0]),
+        tau_max=np.array([320.0, 320.0, 176.0, 176.0, 110.0, 40.0, 40.0]),
     )
 
 
@@ -123,7 +126,8 @@ def ur10e(base: ArrayLike | None = None) -> SerialChain:
 
     Source: Universal Robots, "DH parameters for calculations of kinematics and dynamics" (UR support
     article, e-Series table) for the geometry; joint ranges ±360° and maximum joint speeds
-    (120, 120, 180, 180, 180, 180)°/s from the UR10e technical specifications.
+    (120, 120, 180, 180, 180, 180)°/s and joint torques (330, 330, 150, 56, 56, 56) N·m from the UR10e
+    technical specifications (size 4/4/3/2/2/2 joints).
 
     =====  ==========  ==========  ========
     joint  a (m)       d (m)       α (rad)
@@ -151,6 +155,7 @@ def ur10e(base: ArrayLike | None = None) -> SerialChain:
         qd_max=np.array([2.0944, 2.0944, 3.1416, 3.1416, 3.1416, 3.1416]),
         base=_base(base),
         q_home=np.array([0.0, -_PI / 2, _PI / 2, -_PI / 2, -_PI / 2, 0.0]),
+        tau_max=np.array([330.0, 330.0, 150.0, 56.0, 56.0, 56.0]),
     )
 
 

@@ -291,6 +291,7 @@ class SerialChain:
         flange: fixed transform from the last joint frame to the flange (for ``"dh"``: from DH frame {n}).
         base: world-to-base mounting transform ``wMb``.
         q_home: a non-singular home configuration, rad (default zeros; need not be within limits).
+        tau_max: joint torque limits, N·m (> 0), or ``None`` when the model has none (kinematic use only).
 
     Array attributes are stored as read-only float copies.
     """
@@ -307,6 +308,7 @@ class SerialChain:
     flange: FloatArray = field(default_factory=_identity4)
     base: FloatArray = field(default_factory=_identity4)
     q_home: FloatArray = None  # type: ignore[assignment]  # None -> zeros(n)
+    tau_max: FloatArray | None = None
 
     # precomputed in __post_init__, not part of the constructor
     _basis: FloatArray = field(init=False, repr=False)  # (n, 3, 16): link_i = [cos θ, sin θ, 1] @ _basis[i]
@@ -336,6 +338,10 @@ class SerialChain:
         values["q_home"] = (
             _as_vector(np.zeros(n), "q_home", n) if self.q_home is None else _as_vector(self.q_home, "q_home", n)
         )
+        if self.tau_max is not None:
+            values["tau_max"] = _as_vector(self.tau_max, "tau_max", n)
+            if not np.all(values["tau_max"] > 0.0):
+                raise ValueError(f"tau_max must be > 0 N·m for every joint, got {values['tau_max']}")
         flange = _as_rigid(self.flange, "flange")
         base = _as_rigid(self.base, "base")
         for name, value in values.items():

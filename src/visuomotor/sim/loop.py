@@ -105,6 +105,25 @@ class RunResult:
         return out
 
 
+@dataclass
+class LawState:
+    """What the controller carries from one control update to the next.
+
+    The goal — believed desired features ``s*`` (N, 2), desired depths ``Z*``, estimated ``c*Mo``, the teach
+    pixels and the true goal ``c*Mo`` — may be swapped once for its π twin by the symmetric-goal guard;
+    ``cMo_prev`` is the last pose estimate (warm start of the next one).
+    """
+
+    s_star: FloatArray
+    Z_star: FloatArray
+    cdMo_est: FloatArray
+    desired_pixels: FloatArray
+    cdMo_goal: FloatArray
+    guard_done: bool
+    guard_flipped: bool = False
+    cMo_prev: FloatArray | None = None
+
+
 class Simulation:
     """One scenario, ready to run. Building it validates everything; :meth:`run` is deterministic per seed."""
 
@@ -265,6 +284,45 @@ class Simulation:
         self.cdMo_est = cdMo_est
         self.Z_star = (self.points_believed @ cdMo_est[:3, :3].T + cdMo_est[:3, 3])[:, 2]
 
+    # ------------------------------------------------------------------------------------------ control law
+    def _law_state(self) -> LawState:
+        """A fresh controller state (the goal of :meth:`_goal`, guard not yet applied); resets the servo."""
+        self.servo.reset()
+        return LawState(self.s_star, self.Z_star, self.cdMo_est, self.desired_pixels, self.cdMo,
+                        guard_done=not self.sc.symmetric_goal_guard)
+
+    def _law_twist(self, st: LawState, s: FloatArray, cMo: FloatArray, t: float) -> tuple[FloatArray, bool, bool]:
+        """Camera twist ``v = (v, ω)`` (m/s, rad/s, camera frame) of the scenario's law from the believed normalized
+        features ``s`` (N, 2): pose ``ĉMo`` by PnP on the believed model (warm-started), or the true ``cMo`` with
+        its translation scaled by ``depth_scale``; depths ``Z = (ĉMo·P)_z``; the symmetric-goal guard on the first
+        estimate; then the servo (gain, continuous start at time ``t``, saturation).
+
+        Returns ``(v, measured, flipped)``: ``measured`` is False (and ``v = 0``) when pose estimation or the law
+        failed; ``flipped`` is True on the update where the guard swapped the goal for its π twin (``st`` is
+        updated in place).
+        """
+        sc = self.sc
+        flipped = False
+        try:
+            if sc.pose_estimation == "pnp":
+                cMo_est = estimate_pose(s, self.points_believed, previous=st.cMo_prev)
+            else:
+                cMo_est = cMo.copy()
+                cMo_est[:3, 3] *= sc.depth_scale
+            st.cMo_prev = cMo_est
+            Z = self.points_believed @ cMo_est[2, :3] + cMo_est[2, 3]
+            if not st.guard_done:
+                st.cdMo_est, perm, st.guard_flipped = choose_goal(cMo_est, st.cdMo_est, self.points_believed)
+                if st.guard_flipped:
+                    st.s_star, st.Z_star, st.desired_pixels = st.s_star[perm], st.Z_star[perm], st.desired_pixels[perm]
+                    st.cdMo_goal = st.cdMo_goal @ RZ_PI
+                    flipped = True
+                st.guard_done = True
+            m = Measurement(s, st.s_star, Z, st.Z_star, cMo_est, st.cdMo_est, self.points_believed)
+            return self.servo.compute(m, t).twist, True, flipped
+        except (FeaturesUnavailable, PoseEstimationError, np.linalg.LinAlgError):
+            return _ZERO_TWIST, False, flipped
+
     # ------------------------------------------------------------------------------------------ run
     def run(self) -> RunResult:
         sc = self.sc
@@ -292,14 +350,9 @@ class Simulation:
             q = self.q0.copy()
             qd_lim, q_lo, q_hi = robot.qd_max * (1 + 1e-9), robot.q_min - 1e-9, robot.q_max + 1e-9
         wMc = self.wMc0.copy()
-        s_star, Z_star, cdMo_est = self.s_star, self.Z_star, self.cdMo_est
-        desired_pixels, cdMo_goal = self.desired_pixels, self.cdMo  # the guard may swap both for their twins
-        self.servo.reset()
-        guard_done = not sc.symmetric_goal_guard
-        cMo_prev: FloatArray | None = None
+        st = self._law_state()  # the guard may swap the goal for its twin
         lost_run = lost_total = jl_violations = clamped_steps = vel_scaled_steps = 0
         status = "max_iterations"
-        guard_flipped = False
         k = 0
         thr = sc.stop.error_sq_below
         noise = sc.noise.pixel_std
@@ -326,7 +379,7 @@ class Simulation:
             if self.scene is not None:
                 uv, frame, rec_render[k], rec_detect[k] = self._rendered_corners(q, t)
                 if video is not None and k % sc.render.video_every == 0:
-                    video.append(_overlay(frame, uv, desired_pixels, rec_px[:k]))
+                    video.append(_overlay(frame, uv, st.desired_pixels, rec_px[:k]))
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
             rec_px[k] = uv
@@ -335,7 +388,7 @@ class Simulation:
             s = None
             if visible:
                 s = self.believed.pixel_to_normalized(uv)
-                e = (s - s_star).ravel()
+                e = (s - st.s_star).ravel()
                 rec_e[k] = e
                 rec_esq[k] = float(e @ e)
                 if rec_esq[k] < thr and not self.target.moving:
@@ -348,27 +401,10 @@ class Simulation:
             v = _ZERO_TWIST
             measured = False
             if s is not None:
-                try:
-                    if sc.pose_estimation == "pnp":
-                        cMo_est = estimate_pose(s, self.points_believed, previous=cMo_prev)
-                    else:
-                        cMo_est = cMo.copy()
-                        cMo_est[:3, 3] *= sc.depth_scale
-                    cMo_prev = cMo_est
-                    Z = self.points_believed @ cMo_est[2, :3] + cMo_est[2, 3]
-                    if not guard_done:
-                        cdMo_est, perm, guard_flipped = choose_goal(cMo_est, cdMo_est, self.points_believed)
-                        if guard_flipped:
-                            s_star, Z_star, desired_pixels = s_star[perm], Z_star[perm], desired_pixels[perm]
-                            cdMo_goal = cdMo_goal @ RZ_PI
-                            e = (s - s_star).ravel()
-                            rec_e[k], rec_esq[k] = e, float(e @ e)
-                        guard_done = True
-                    m = Measurement(s, s_star, Z, Z_star, cMo_est, cdMo_est, self.points_believed)
-                    v = self.servo.compute(m, t).twist
-                    measured = True
-                except (FeaturesUnavailable, PoseEstimationError, np.linalg.LinAlgError):
-                    v = _ZERO_TWIST
+                v, measured, flipped = self._law_twist(st, s, cMo, t)
+                if flipped:
+                    e = (s - st.s_star).ravel()
+                    rec_e[k], rec_esq[k] = e, float(e @ e)
             if measured:
                 lost_run = 0
             else:
@@ -401,8 +437,8 @@ class Simulation:
         result = RunResult(
             scenario=sc, summary={},
             error=rec_e[sl], error_sq=rec_esq[sl], twist=rec_v[sl], wMc=rec_wMc[sl], cMo=rec_cMo[sl],
-            pixels=rec_px[sl], desired_pixels=desired_pixels, visible=rec_vis[sl], step_time_us=rec_time[sl],
-            true_pixels=rec_px_true[sl], goal_cdMo=cdMo_goal, evaluated=evaluated,
+            pixels=rec_px[sl], desired_pixels=st.desired_pixels, visible=rec_vis[sl], step_time_us=rec_time[sl],
+            true_pixels=rec_px_true[sl], goal_cdMo=st.cdMo_goal, evaluated=evaluated,
         )
         if robot is not None:
             rec_w[last] = manipulability_from_jacobian(ks.J_world)  # no command at the last record
@@ -420,7 +456,7 @@ class Simulation:
         result.summary = summarize(
             result, self, status=status, iterations=last, lost_steps=lost_total,
             joint_limit_violations=jl_violations, clamped_steps=clamped_steps,
-            velocity_scaled_steps=vel_scaled_steps, guard_flipped=guard_flipped,
+            velocity_scaled_steps=vel_scaled_steps, guard_flipped=st.guard_flipped,
         )
         result.summary.update(render_stats)
         return result

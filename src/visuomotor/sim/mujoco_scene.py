@@ -28,7 +28,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from collections.abc import Sequence
+
 from visuomotor.camera import PinholeCamera
+from visuomotor.robots.dynamics import LinkInertia
 from visuomotor.robots.serial import SerialChain
 from visuomotor.spatial import homogeneous, inverse, rotation_from_thetau
 
@@ -60,8 +63,16 @@ def mdh_parameters(robot: SerialChain) -> tuple[FloatArray, FloatArray, FloatArr
     return a_m, alpha_m, robot.d, robot.theta_offset, tail @ np.asarray(robot.flange)
 
 
-def chain_mjcf(robot: SerialChain, prefix: str, base: FloatArray, flange_children: str = "", rgba: str = "0.8 0.8 0.85 1") -> str:
-    """Nested ``<body>`` XML of ``robot`` mounted at ``base`` (world pose); ``flange_children`` goes in the flange."""
+def chain_mjcf(robot: SerialChain, prefix: str, base: FloatArray, flange_children: str = "", rgba: str = "0.8 0.8 0.85 1",
+               *, inertias: Sequence[LinkInertia] | None = None, armature: float = 0.0, damping: float = 0.0,
+               contype: int = 0, conaffinity: int = 0, link_radius: float = 0.035, collide_from: int = 2) -> str:
+    """Nested ``<body>`` XML of ``robot`` mounted at ``base`` (world pose); ``flange_children`` goes in the flange.
+
+    Without ``inertias`` every link gets a 1 kg placeholder (kinematic use). For dynamics pass one
+    :class:`~visuomotor.robots.dynamics.LinkInertia` per joint (joint-frame CoM and inertia), a reflected rotor
+    ``armature`` (kg·m²) and viscous joint ``damping`` (N·m·s/rad); ``contype``/``conaffinity`` make the link
+    capsules of links ``collide_from`` … n collide (link 1, the column on the mounting, never does). Joint ranges are written in radians: the model needs ``<compiler angle="radian"/>``.
+    """
     a, alpha, d, off, flange = mdh_parameters(robot)
     n = robot.n
     # a pedestal from the floor (z = FLOOR_Z in the world) up to the base, for upright mountings
@@ -78,12 +89,21 @@ def chain_mjcf(robot: SerialChain, prefix: str, base: FloatArray, flange_childre
         T = T @ homogeneous(rotation_from_thetau([0.0, 0.0, off[i]]))
         lo, hi = robot.q_min[i], robot.q_max[i]
         xml.append(f'<body name="{prefix}link{i + 1}" pos="{_pos(T[:3, 3])}" quat="{_quat(T[:3, :3])}">')
-        xml.append(f'<joint name="{prefix}q{i + 1}" type="hinge" axis="0 0 1" range="{lo:.9g} {hi:.9g}" limited="true"/>')
-        xml.append('<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>')  # kinematic use only
+        dyn = f' armature="{armature:.6g}" damping="{damping:.6g}"' if (armature or damping) else ""
+        xml.append(f'<joint name="{prefix}q{i + 1}" type="hinge" axis="0 0 1" range="{lo:.9g} {hi:.9g}" limited="true"{dyn}/>')
+        if inertias is None:
+            xml.append('<inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>')  # kinematic use only
+        else:
+            li = inertias[i]
+            I = li.inertia
+            xml.append(f'<inertial pos="{_pos(li.com)}" mass="{max(li.mass, 1e-3):.9g}" fullinertia="{I[0, 0]:.9g} '
+                       f'{I[1, 1]:.9g} {I[2, 2]:.9g} {I[0, 1]:.9g} {I[0, 2]:.9g} {I[1, 2]:.9g}"/>')
         # a capsule from the parent's origin (expressed here) to this joint frame
         p_parent = inverse(T)[:3, 3]
         if np.linalg.norm(p_parent) > 1e-6:
-            xml.append(f'<geom type="capsule" fromto="{_pos(p_parent)} 0 0 0" size="0.035" rgba="{rgba}" contype="0" conaffinity="0"/>')
+            xml.append(f'<geom name="{prefix}link{i + 1}_geom" type="capsule" fromto="{_pos(p_parent)} 0 0 0" '
+                       f'size="{link_radius:.6g}" rgba="{rgba}" contype="{contype if i + 1 >= collide_from else 0}" '
+                       f'conaffinity="{conaffinity if i + 1 >= collide_from else 0}" group="1" mass="0"/>')
     xml.append(f'<body name="{prefix}flange" pos="{_pos(flange[:3, 3])}" quat="{_quat(flange[:3, :3])}">')
     xml.append(flange_children)
     xml.append("</body>")
@@ -234,6 +254,7 @@ def build_two_arm_scene(
         wMo = marker_base @ marker_robot.fk(marker_robot.q_home) @ fMo
         lights, distractors, floor = _randomized_world(randomization, wMo[:3, 3])
     xml = f"""<mujoco model="visuomotor_two_arms">
+  <compiler angle="radian"/>
   {assets}
   <visual>{quality}<global offwidth="{camera.width}" offheight="{camera.height}"/>
     <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/></visual>

@@ -270,6 +270,49 @@ class HDVSNNConfig(_Strict):
     zero_at_goal: bool = False  # subtract the network's output at e = 0 (beyond the thesis)
 
 
+class DynamicsConfig(_Strict):
+    """The MuJoCo-dynamics backend (``visuomotor servo --backend mujoco``, :mod:`visuomotor.sim.dynamic_loop`);
+    the kinematic loop ignores this block.
+
+    * ``latency_frames`` — the controller acts on the detection of ``latency_frames`` control periods earlier
+      (0 = the frame of the current period);
+    * ``physics_dt`` — the largest physics step (s); the step used is ``dt / ceil(dt / physics_dt)`` so that a
+      control period is a whole number of physics steps;
+    * ``detection`` — ``rendered`` (AprilTag detection in a rendered 640×480 eye-in-hand frame) or ``projected``
+      (the true corners projected by the true camera plus the scenario's pixel noise; no rendering);
+    * ``joint_stiffness_scale`` — scales the joint-impedance stiffness of
+      :meth:`~visuomotor.sim.mjarm.JointImpedance.for_robot` (damping follows as ``2√(0.5·K)``). The impedance
+      torque is explicit in time: a stiff scale (≈ 10) with a coarse ``physics_dt`` (≈ 10 ms) rings, which the
+      limit monitor of the run's summary shows as torque saturation and joint-speed violations.
+    """
+
+    latency_frames: int = 1
+    physics_dt: float = 0.002
+    detection: Literal["rendered", "projected"] = "rendered"
+    joint_stiffness_scale: float = 1.0
+
+    @field_validator("latency_frames")
+    @classmethod
+    def _latency(cls, v: int) -> int:
+        if not 0 <= v <= 10:
+            raise ValueError(f"dynamics.latency_frames must be within [0, 10] control periods, got {v}")
+        return v
+
+    @field_validator("physics_dt")
+    @classmethod
+    def _physics_dt(cls, v: float) -> float:
+        if not (np.isfinite(v) and 0.0005 <= v <= 0.01):
+            raise ValueError(f"dynamics.physics_dt must be within [0.0005, 0.01] s, got {v}")
+        return v
+
+    @field_validator("joint_stiffness_scale")
+    @classmethod
+    def _stiffness(cls, v: float) -> float:
+        if not (np.isfinite(v) and 0.1 <= v <= 10.0):
+            raise ValueError(f"dynamics.joint_stiffness_scale must be within [0.1, 10], got {v}")
+        return v
+
+
 class Scenario(_Strict):
     """One closed-loop visual-servoing run (see the module docstring and README for every key)."""
 
@@ -287,6 +330,7 @@ class Scenario(_Strict):
     hdvs_solve: Literal["joint", "alternate"] = "joint"
     hdvs_nn: HDVSNNConfig | None = None
     render: RenderConfig = Field(default_factory=RenderConfig)
+    dynamics: DynamicsConfig | None = None  # the MuJoCo backend's settings (defaults when absent)
     gain: Union[float, AdaptiveGainConfig] = Field(default_factory=AdaptiveGainConfig)
     gain_norm: Literal["inf_of_Lpinv_e", "l2_e", "inf_e"] = "inf_of_Lpinv_e"
     continuous_start: float | None = Field(None, gt=0.0, le=1e3)

@@ -1,0 +1,289 @@
+r"""One reproducible run of a skill in the cell: set up the pack's state, inject the faults, run, judge, record.
+
+:func:`run_trial` is what ``visuomotor cell`` and ``visuomotor bench cell`` call:
+
+1. the pack (with parameter overrides) and the set-up; each seed displaces the pack on its platform by a few
+   millimetres and a fraction of a degree, as a real pack never lands exactly where it was taught;
+2. the initial state: every prerequisite of the target removed (what the planner would have done before), parts
+   for module-level skills relocated onto their fixture (a seeded pose on it);
+3. the faults drawn from their probabilities and injected **into the world**, never into the skill: a seized
+   thread, a camera mounted off its calibrated pose, glue on the part, a leaking cup, a weakening grasp, a wrong
+   registration in the overview perception;
+4. the skill's :class:`~visuomotor.disassembly.outcome.Outcome`, the referee's
+   :class:`~visuomotor.disassembly.referee.Verdict` and, on request, an overview-camera GIF.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from visuomotor.disassembly.cell import Cell
+from visuomotor.disassembly.faults import APPLICABLE, FAULTS, ActiveFaults, sample_faults
+from visuomotor.disassembly.outcome import Outcome, SkillError
+from visuomotor.disassembly.pack import PackModel, load_pack
+from visuomotor.disassembly.perception import SimulatedPerception
+from visuomotor.disassembly.referee import Verdict, judge
+from visuomotor.disassembly.scene import CellState
+from visuomotor.disassembly.setups import PoseSpec, SetupSpec, load_setup
+from visuomotor.disassembly.skills import SKILLS
+
+#: the set-up each skill runs in unless told otherwise
+DEFAULT_SETUP = {"unbolt": "setup1", "remove_part": "setup1", "sort": "setup1", "cut": "setup3"}
+#: fixture a module-level skill's part starts on
+FIXTURE = {"sort": "staging", "cut": "cutting"}
+
+
+class TrialConfig(BaseModel):
+    """One trial (see the module docstring)."""
+
+    model_config = ConfigDict(extra="forbid")
+    pack: str = "leaf2011"
+    setup: str | None = None
+    skill: str
+    target: str | None = None
+    faults: dict[str, float] = Field(default_factory=dict)  # fault → probability
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    skill_config: dict[str, Any] = Field(default_factory=dict)
+    pack_params: dict[str, Any] = Field(default_factory=dict)  # {"parameters.module_mass_kg": 3.7, ...}
+    pack_jitter_m: float = Field(0.004, ge=0, le=0.1)
+    pack_jitter_deg: float = Field(0.5, ge=0, le=10)
+    fixture_jitter_m: float = Field(0.015, ge=0, le=0.2)
+    fixture_jitter_deg: float = Field(8.0, ge=0, le=90)
+    video: bool = False
+    video_camera: str | None = None  # default: the set-up's first overview camera
+    video_fps: float = Field(10.0, gt=0, le=60)
+    video_size: tuple[int, int] = (480, 360)
+
+
+@dataclass
+class TrialResult:
+    config: TrialConfig
+    outcome: Outcome
+    verdict: Verdict
+    faults: ActiveFaults
+    frames: list[Any] = field(default_factory=list)
+    render_ms: float | None = None
+    real_time_factor: float | None = None
+    build_s: float = 0.0
+
+    def summary(self) -> dict[str, Any]:
+        s = self.outcome.summary()
+        s.update({
+            "verdict_success": self.verdict.success, "verdict_reason": self.verdict.reason,
+            "verdict": self.verdict.details, "faults": self.faults.as_dict(), "seed": self.config.seed,
+            "setup": self.config.setup, "pack": self.config.pack, "physics_real_time_factor": self.real_time_factor,
+            "render_ms_per_frame": self.render_ms, "build_s": self.build_s,
+            "silent_failure": bool(self.outcome.success and not self.verdict.success),
+        })
+        return s
+
+
+# ------------------------------------------------------------------------------------------------------------
+# targets and initial states
+# ------------------------------------------------------------------------------------------------------------
+def target_pool(pack: PackModel, skill: str) -> list[str]:
+    """The benchmark's targets of a skill, in a fixed order (the first one is the default target)."""
+    if skill == "unbolt":
+        return [f"front_lh.bb{k:02d}.b0{j}" for k in (3, 5, 7, 9) for j in (1, 2)] + [
+            "front_lh.frame.n02", "front_lh.frame.n03"]
+    if skill == "remove_part":
+        return ["front_lh.bus_bar_cover", "front_lh.bb04", "front_lh.bb06", "front_rh.bus_bar_cover"]
+    if skill == "sort":
+        return [m.id for m in pack.modules() if m.stack == "front_lh"][:6]
+    if skill == "cut":
+        return [f"{m}.cover" for m in [x.id for x in pack.modules() if x.stack == "rear"][-4:]]
+    raise SkillError(f"unknown skill {skill!r}; valid skills: {', '.join(sorted(SKILLS))}")
+
+
+def _jittered(T: np.ndarray, rng: np.random.Generator, pos_m: float, yaw_deg: float) -> np.ndarray:
+    a = math.radians(float(rng.uniform(-yaw_deg, yaw_deg)))
+    c, s = math.cos(a), math.sin(a)
+    out = T.copy()
+    out[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ T[:3, :3]
+    out[:2, 3] += rng.uniform(-pos_m, pos_m, 2)
+    return out
+
+
+def _lying_on(pack: PackModel, cid: str, wMfix: np.ndarray) -> np.ndarray:
+    """Pose of a component lying on a fixture's top face, its largest face down (the component frame is the first
+    box's, whose smallest dimension becomes vertical)."""
+    c = pack.components[cid]
+    b = c.boxes[0]
+    k = int(np.argmin(b.size))
+    R = np.eye(3)
+    if k == 0:
+        R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    elif k == 1:
+        R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    T = np.eye(4)
+    T[:3, :3] = wMfix[:3, :3] @ R
+    T[:3, 3] = wMfix[:3, 3] + np.array([0.0, 0.0, 0.5 * b.size[k] + 0.0005])
+    return T
+
+
+def initial_state(pack: PackModel, setup: SetupSpec, skill: str, target: str, rng: np.random.Generator,
+                  cfg: TrialConfig) -> tuple[CellState, list[str]]:
+    """The pack state a skill starts from, and the items to simulate as dynamic bodies."""
+    removed = set(pack.prerequisites(target))
+    state = CellState(removed=removed)
+    active = [target]
+    if skill in FIXTURE:
+        part = pack.components[target].parent if skill == "cut" else target
+        assert part is not None
+        fixture = setup.fixtures.get(FIXTURE[skill])
+        if fixture is None:
+            raise SkillError(f"set-up {setup.name} has no {FIXTURE[skill]!r} fixture for {skill}")
+        state.removed |= set(pack.prerequisites(part))
+        wMfix = _jittered(fixture.pose.matrix(), rng, cfg.fixture_jitter_m, cfg.fixture_jitter_deg)
+        state.relocated[part] = _lying_on(pack, part, wMfix)
+        active = [part]
+    return state, active
+
+
+# ------------------------------------------------------------------------------------------------------------
+# faults into the world
+# ------------------------------------------------------------------------------------------------------------
+def inject(cell: Cell, faults: ActiveFaults, skill: str, target: str) -> None:
+    """Apply the drawn faults to the simulated world (not to the skill)."""
+    if "seized_bolt" in faults and target in cell.threads:
+        th = cell.threads[target]
+        tool_max = max((a.tool.spec.max_torque_nm() for a in cell.arms.values() if a.tool_kind == "nutrunner"),
+                       default=th.breakaway_torque)
+        th.breakaway_torque = faults.get("seized_bolt", "factor") * tool_max
+    if "misaligned_bolt" in faults:
+        off = faults.get("misaligned_bolt", "offset_m")
+        a = faults.get("misaligned_bolt", "direction_rad")
+        for arm in cell.arms.values():
+            if arm.tool_kind == "nutrunner" and arm.camera is not None:
+                cam = cell.model.camera(arm.camera).id
+                # the camera sits off its calibrated place sideways (in the flange frame, ⟂ to the tool axis):
+                # visual alignment then puts the socket off the fastener's axis by the same amount
+                cell.model.cam_pos[cam] += off * np.array([math.cos(a), math.sin(a), 0.0])
+    if "stuck_part" in faults and target in cell.held:
+        hp = cell.held[target]
+        hp.adhesion_n += faults.get("stuck_part", "force_n")
+        cell.data.eq_active[hp.eq] = 1
+    if "suction_leak" in faults:
+        for arm in cell.arms.values():
+            if arm.tool_kind == "suction":
+                arm.tool.vacuum_fraction = faults.get("suction_leak", "fraction")
+                arm.tool.leak_rate = faults.get("suction_leak", "decay_per_s")
+    if "grasp_loss" in faults:
+        for arm in cell.arms.values():
+            if arm.tool_kind == "gripper":
+                arm.tool.fault_fraction = faults.get("grasp_loss", "fraction")
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the trial
+# ------------------------------------------------------------------------------------------------------------
+def resolve(cfg: TrialConfig) -> tuple[PackModel, SetupSpec, str]:
+    """Pack, set-up and target of a trial, validated (``SkillError``/``PackError`` list the valid choices)."""
+    if cfg.skill not in SKILLS:
+        raise SkillError(f"unknown skill {cfg.skill!r}; valid skills: {', '.join(sorted(SKILLS))}")
+    for name in cfg.faults:
+        if name not in FAULTS:
+            raise SkillError(f"unknown fault {name!r}; valid faults: {', '.join(FAULTS)}")
+    pack = load_pack(cfg.pack, cfg.pack_params)
+    setup = load_setup(cfg.setup or DEFAULT_SETUP[cfg.skill])
+    target = cfg.target or target_pool(pack, cfg.skill)[0]
+    try:
+        pack.get(target)
+    except KeyError as exc:
+        raise SkillError(str(exc.args[0])) from None
+    return pack, setup, target
+
+
+def run_trial(cfg: TrialConfig) -> TrialResult:
+    """Run one trial (see the module docstring)."""
+    pack, setup, target = resolve(cfg)
+    rng = np.random.default_rng(cfg.seed)
+    wMp = _jittered(setup.wMp(), rng, cfg.pack_jitter_m, cfg.pack_jitter_deg)
+    setup = setup.model_copy(update={"pack_pose": PoseSpec(pos_m=wMp[:3, 3].tolist(),
+                                                           rpy_deg=_rpy_deg(wMp[:3, :3]))})
+    state, active = initial_state(pack, setup, cfg.skill, target, rng, cfg)
+    skill = SKILLS.make(cfg.skill, cfg.skill_config)
+    t0 = time.perf_counter()
+    cell = Cell(pack, setup, state, active, seed=cfg.seed, force_limit_n=skill.config.force_limit_n,
+                video_size=cfg.video_size)
+    build_s = time.perf_counter() - t0
+    faults = sample_faults({k: v for k, v in cfg.faults.items() if k in APPLICABLE.get(cfg.skill, ())}, rng)
+    inject(cell, faults, cfg.skill, target)
+    perception = SimulatedPerception(np.random.default_rng(cfg.seed + 1), faults)
+    recorder = _Video(cell, cfg) if cfg.video else None
+    outcome = skill.run(cell, target, perception, faults, seed=cfg.seed)
+    verdict = judge(cell, outcome)
+    res = TrialResult(cfg, outcome, verdict, faults, build_s=build_s,
+                      real_time_factor=cell.t / max(cell.wall_time, 1e-9))
+    if recorder is not None:
+        recorder.close()
+        res.frames, res.render_ms = recorder.frames, recorder.mean_ms()
+    return res
+
+
+def _rpy_deg(R: np.ndarray) -> list[float]:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_euler("xyz", degrees=True).tolist()
+
+
+class _Video:
+    """Renders an overview camera at ``video_fps`` of simulated time through a cell step hook."""
+
+    def __init__(self, cell: Cell, cfg: TrialConfig) -> None:
+        import mujoco
+
+        from visuomotor.sim.mujoco_scene import _import_mujoco  # noqa: F401  (clear error without OpenGL)
+
+        self.cell = cell
+        cams = cell.setup.cameras
+        self.camera = cfg.video_camera or (f"cam:{cams[0].id}" if cams else None)
+        if self.camera is None:
+            raise SkillError(f"set-up {cell.setup.name} has no overview camera for the video")
+        if not self.camera.startswith("cam:") and "/" not in self.camera:
+            self.camera = f"cam:{self.camera}"
+        w, h = cfg.video_size
+        try:
+            self.renderer = mujoco.Renderer(cell.model, h, w)
+        except Exception as exc:  # noqa: BLE001 - MuJoCo raises various errors without a GL context
+            raise RuntimeError(f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl or osmesa") from None
+        self.every = max(1, int(round(1.0 / (cfg.video_fps * cell.dt))))
+        self.frames: list[Any] = []
+        self.ms: list[float] = []
+        cell.step_hooks.append(self)
+
+    def __call__(self, cell: Cell) -> None:
+        if cell.steps % self.every:
+            return
+        t0 = time.perf_counter()
+        self.renderer.update_scene(cell.data, camera=self.camera)
+        self.frames.append(self.renderer.render().copy())
+        self.ms.append(1e3 * (time.perf_counter() - t0))
+
+    def close(self) -> None:
+        if self in self.cell.step_hooks:
+            self.cell.step_hooks.remove(self)
+        self.renderer.close()
+
+    def mean_ms(self) -> float | None:
+        return float(np.mean(self.ms)) if self.ms else None
+
+
+def write_gif(path: str | Path, frames: list[Any], fps: float) -> Path:
+    """Frames as an animated GIF, written atomically."""
+    from PIL import Image
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = p.with_name(p.name + ".tmp.gif")
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0, optimize=True)
+    tmp.replace(p)
+    return p
