@@ -42,9 +42,18 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
+        chmod_default(tmp)
         os.replace(tmp, p)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return p
+
+
+def chmod_default(path: str | Path) -> None:
+    """Give a file the permissions a plain ``open(…, "w")`` would (``0o666`` less the umask): ``mkstemp`` creates
+    its temporary files owner-only, and an atomic write would otherwise leave results unreadable to others."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)

@@ -28,8 +28,6 @@ Thesis claims checked (scenario → claim):
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -38,7 +36,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from visuomotor.bench.cases import CASE1, THESIS_METHODS, _panda_base, _with_method
-from visuomotor.bench.report import DISPLAY, DPI, Cell, Heading, Image, Para, Table
+from visuomotor.bench.report import DISPLAY, Cell, Heading, Image, Para, Table, _save_png
 from visuomotor.io import write_json_atomic
 
 RESULTS_FILE = "dynamic_case1.json"
@@ -294,20 +292,6 @@ def thesis_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 # ==== report blocks ===============================================================================================
-def _save_png(fig: Figure, path: Path) -> str:
-    """Save atomically (temp file + rename); returns the path relative to the report (``figures/NAME``)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=DPI, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return f"figures/{path.name}"
-
-
 def _figure(out: Path, name: str, size: tuple[float, float], draw: Callable[[Figure], None], caption: str) -> list[Any]:
     fig = Figure(figsize=size, layout="constrained")
     try:

@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 
 from visuomotor.bench.cases import Case
 from visuomotor.bench.stats import wilson_interval
-from visuomotor.io import write_text_atomic
+from visuomotor.io import chmod_default, write_text_atomic
 
 DASH = "—"
 DPI = 110
@@ -315,6 +315,7 @@ def _save_png(fig: Figure, path: Path) -> str:
     os.close(fd)
     try:
         fig.savefig(tmp, format="png", dpi=DPI, bbox_inches="tight")
+        chmod_default(tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

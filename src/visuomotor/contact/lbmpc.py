@@ -50,6 +50,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from torch import nn
 
+from visuomotor.io import chmod_default
+
 FloatArray = NDArray[np.float64]
 Hidden = tuple[torch.Tensor, torch.Tensor]
 CostFn = Callable[[Any, Any], Any]
@@ -532,6 +534,7 @@ def _atomic(path: Path, write: Callable[[Any], Any], binary: bool) -> None:
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        chmod_default(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

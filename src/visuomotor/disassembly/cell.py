@@ -18,16 +18,24 @@ actuators, MuJoCo integrates, and the models that MuJoCo has no element for run 
   head (the head then collides with the socket's seat instead of its mouth), and *engages* once seated (spindle
   and fastener hinge coupled, head pinned in the socket); a magnetic socket keeps a released fastener (a weld)
   until :meth:`drop`;
-* **suction** (:class:`SuctionRuntime`) — a cup holds only when sealed on a part; its adhesion control is the
-  achieved vacuum over the nominal one; a leak lowers the achieved vacuum (optionally decaying over time);
+* **suction** (:class:`SuctionRuntime`) — switched on with cups sealed on a part, it holds the part (a weld) until
+  the load exceeds the holding force of the sealed cups at the achieved vacuum; a leak lowers the achieved vacuum
+  (optionally decaying over time), so the part falls when the load outgrows it;
 * **gripper** (:class:`GripperRuntime`) — the finger motor pushes with the grasp force (a fault can lower it);
   opening width measured from the finger joints;
 * **parts held in place** (:class:`HeldPart`) — a weld to the pack while the part is still fastened or glued; a
-  glue/sealant weld breaks when its constraint force exceeds ``adhesion_n``.
+  glue/sealant weld breaks when its constraint force exceeds ``adhesion_n``;
+* **cutter** (:class:`CutterRuntime`) — while its motor runs, the blade cuts wherever it presses on a part with at
+  least the cutting force; the runtime logs those contacts (in the part's frame) for the referee.
 
-Sensors: a wrist force/torque sensor per arm, compensated for the tool's gravity and a declared payload
-(:meth:`Cell.wrench_ext`), with Gaussian noise for what a skill sees; a load cell under every bin and the test
-bed. Monitors record peak forces and the arms' limit counters for the benchmark.
+Sensors: a wrist force/torque sensor per arm whose force is compensated for the weight *and the inertia* of the
+tool and of the declared payload (:meth:`Cell.wrench_ext`: ``−F_s + Σ m (a − g)`` from the flange's measured
+acceleration — an accelerometer-compensated F/T sensor; a fast free-space move is not a contact), with Gaussian
+noise for what a skill sees; the arms' collision detection (:meth:`Cell.link_contact_n`: contact force on the
+links, the stand-in for the joint-torque based detection of an iiwa, a Panda or a UR); a load cell under every bin,
+fixture and the test bed. Monitors record the peak compensated wrist force (every step for a moving arm, every
+fifth for one holding still), the peak link contact force (every fifth step) and the arms' limit counters, for the
+benchmark.
 """
 
 from __future__ import annotations
@@ -43,16 +51,22 @@ from numpy.typing import NDArray
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from visuomotor._jit import jit  # noqa: E402
 from visuomotor.disassembly.pack import PackModel  # noqa: E402
 from visuomotor.disassembly.scene import COLLIDE, SEAT, CellState, SceneInfo, build_scene  # noqa: E402
 from visuomotor.disassembly.setups import SetupSpec  # noqa: E402
-from visuomotor.disassembly.tools import NutrunnerSpec, ParallelGripperSpec, SuctionSpec  # noqa: E402
-from visuomotor.sim.mjarm import CartesianImpedance, JointImpedance, MjArm  # noqa: E402
+from visuomotor.disassembly.tools import CutterSpec, NutrunnerSpec, ParallelGripperSpec, SuctionSpec  # noqa: E402
+from visuomotor.sim.mjarm import CartesianImpedance, JointImpedance, LimitGuard, MjArm  # noqa: E402
 
 FloatArray = NDArray[np.float64]
+#: the joint-limit barrier of the cell's arms: within 0.1 rad of a limit a spring of 2500 N·m/rad (scaled by the
+#: joint's torque limit relative to the strongest joint) pushes back — strong enough that no Cartesian move of a
+#: skill drives a joint past its range (the default guard of the servo backend is a gentle 200 N·m/rad)
+CELL_LIMIT_GUARD = LimitGuard(band=0.1, stiffness=2500.0)
 G_VEC = np.array([0.0, 0.0, -9.81])
 PART_COLLIDE = COLLIDE["part"]
 SEAT_DEPTH = 0.75  # fraction of the head height a socket slips over
+NOSLIP_ITERATIONS = 3
 
 
 def _mj():  # type: ignore[no-untyped-def]
@@ -249,15 +263,26 @@ class GripperRuntime:
 
     def close(self, cell: "Cell") -> None:
         self.command, self.closed_at = "close", cell.t
+        # MuJoCo's soft friction lets a light part creep out of a squeezing grasp; the noslip solver (run only
+        # while a gripper is closed: it costs a third of a step) removes that creep
+        cell.model.opt.noslip_iterations = NOSLIP_ITERATIONS
+        self._cell = cell
 
     def open(self) -> None:
         self.command, self.closed_at, self.force_scale = "open", None, 1.0
+        cell = getattr(self, "_cell", None)
+        if cell is not None:
+            cell.model.opt.noslip_iterations = 0
 
     def pre_step(self, cell: "Cell") -> None:
         if self.command == "close" and self.closed_at is not None and cell.t - self.closed_at > self.fault_delay_s:
             self.force_scale = self.fault_fraction
         f = self.spec.grasp_force_n * self.force_scale if self.command == "close" else -0.5 * self.spec.grasp_force_n
         cell.data.ctrl[self.act] = f
+
+    def grip_force_n(self, data: Any) -> float:
+        """The grasp force the gripper reports (its drive current or pressure sensor; N), 0 when open."""
+        return max(0.0, float(data.actuator_force[self.act])) if self.command == "close" else 0.0
 
     def opening(self, data: Any) -> float:
         """Distance between the finger pads (m)."""
@@ -266,15 +291,22 @@ class GripperRuntime:
 
 @dataclass
 class SuctionRuntime:
+    """Vacuum cups: a part the cups are sealed on is held (a weld) while the load stays below the holding force
+    ``η Δp A`` of the sealed cups; above it the seal breaks and the part falls."""
+
     spec: SuctionSpec
-    acts: list[int]
+    arm: str
     cup_geoms: list[int]
     on: bool = False
-    vacuum_fraction: float = 1.0  # achieved / nominal vacuum for a sealed cup (a leak fault lowers it)
-    leak_rate: float = 0.0  # 1/s: exponential decay of the achieved vacuum while on (progressive leak)
+    vacuum_fraction: float = 1.0  # achieved / nominal vacuum on a sealed cup (a leak fault lowers it)
+    leak_rate: float = 0.0  # 1/s: exponential decay of the achieved vacuum while holding (progressive leak)
     sealed: list[bool] = field(default_factory=list)
     seal_body: list[int] = field(default_factory=list)
     on_since: float = 0.0
+    held: str | None = None  # the part held
+    held_cups: int = 0
+    broke_at: float | None = None
+    peak_load_n: float = 0.0
 
     def achieved(self, t: float) -> float:
         return self.vacuum_fraction * math.exp(-self.leak_rate * max(0.0, t - self.on_since))
@@ -288,26 +320,61 @@ class SuctionRuntime:
             c = d.contact[k]
             for g, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
                 i = idx.get(int(g))
-                if i is not None and c.dist < 0.003:
+                if i is not None and c.dist < 0.0005:
                     sealed[i] = True
                     body[i] = int(m.geom_bodyid[other])
         self.sealed, self.seal_body = sealed, body
 
     def pre_step(self, cell: "Cell") -> None:
-        level = self.achieved(cell.t) if self.on else 0.0
-        for i, a in enumerate(self.acts):
-            cell.data.ctrl[a] = level if (self.sealed and self.sealed[i]) else 0.0
+        pass
+
+    def switch(self, cell: "Cell", on: bool) -> None:
+        """Vacuum on (the cups sealed on a held-able part grip it) or off (whatever is held is let go)."""
+        self.on, self.on_since = on, cell.t
+        if not on:
+            self.let_go(cell)
+            return
+        self.update_seals(cell)
+        bodies = [b for b, s in zip(self.seal_body, self.sealed) if s]
+        if not bodies:
+            return
+        name = cell.model.body(max(set(bodies), key=bodies.count)).name
+        eq = cell.eq.get(f"{name}:vacuum:{self.arm}")
+        if eq is None:
+            return  # sealed on something fixed: the vacuum builds but holds nothing that can move
+        set_weld_to_current(cell.model, cell.data, eq)
+        cell.data.eq_active[eq] = 1
+        self.held, self.held_cups = name, sum(1 for b in bodies if cell.model.body(b).name == name)
+
+    def let_go(self, cell: "Cell") -> None:
+        if self.held is not None:
+            cell.data.eq_active[cell.eq[f"{self.held}:vacuum:{self.arm}"]] = 0
+        self.held, self.held_cups = None, 0
+
+    def post_step(self, cell: "Cell") -> None:
+        if self.held is None:
+            return
+        f = cell.eq_forces.of(cell.eq[f"{self.held}:vacuum:{self.arm}"])
+        load = float(np.linalg.norm(f[:3])) if f.size else 0.0
+        self.peak_load_n = max(self.peak_load_n, load)
+        if load > self.holding_force_n(cell.t):
+            self.let_go(cell)
+            self.broke_at = cell.t
+            self.sealed = [False] * len(self.cup_geoms)  # the part came off: the cups are open to the air
 
     def vacuum_kpa(self, t: float) -> float:
-        """The vacuum sensor: mean achieved vacuum over the cups (an unsealed cup reads none)."""
+        """The vacuum sensor: achieved vacuum averaged over the cups (an unsealed cup reads none)."""
         if not self.on or not self.sealed:
             return 0.0
-        return self.spec.vacuum_kpa * self.achieved(t) * sum(self.sealed) / len(self.sealed)
+        cups = self.held_cups if self.held is not None else sum(self.sealed)
+        return self.spec.vacuum_kpa * self.achieved(t) * cups / len(self.cup_geoms)
 
     def holding_force_n(self, t: float) -> float:
-        """Holding force the vacuum sensor implies (N)."""
-        per_cup = self.spec.holding_force_n() / len(self.acts)
-        return per_cup * self.achieved(t) * sum(self.sealed) if self.on else 0.0
+        """Holding force (N) of the sealed cups at the achieved vacuum."""
+        if not self.on:
+            return 0.0
+        cups = self.held_cups if self.held is not None else sum(self.sealed)
+        return self.spec.holding_force_n() / len(self.cup_geoms) * self.achieved(t) * cups
 
 
 @dataclass
@@ -489,6 +556,56 @@ class NutrunnerRuntime:
         return fid
 
 
+@dataclass
+class CutterRuntime:
+    """The motorised cutter: while its motor runs, the blade cuts wherever it presses on a part with at least
+    ``spec.cutting_force_n``. The runtime logs (ground truth, for the referee) every ``every`` steps the blade's
+    contacts with moving parts: time, part body, the contact point in that body's frame and the normal force."""
+
+    spec: CutterSpec
+    arm: str
+    blade_geom: int
+    on: bool = False
+    every: int = 5
+    log: list[tuple[float, int, tuple[float, float, float], float]] = field(default_factory=list)
+
+    def switch(self, on: bool) -> None:
+        self.on = on
+
+    def pre_step(self, cell: "Cell") -> None:
+        pass
+
+    def post_step(self, cell: "Cell") -> None:
+        if not self.on or cell.steps % self.every:
+            return
+        mujoco = _mj()
+        m, d = cell.model, cell.data
+        out = np.zeros(6)
+        by_body: dict[int, tuple[float, FloatArray]] = {}
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.geom1 == self.blade_geom:
+                other = c.geom2
+            elif c.geom2 == self.blade_geom:
+                other = c.geom1
+            else:
+                continue
+            b = int(m.geom_bodyid[other])
+            if int(m.body_weldid[b]) == 0:
+                continue  # the world / static scenery: nothing to cut
+            mujoco.mj_contactForce(m, d, i, out)
+            fn = float(out[0])
+            f0, p0 = by_body.get(b, (0.0, np.zeros(3)))
+            by_body[b] = (f0 + fn, p0 + fn * np.asarray(c.pos))  # force-weighted contact point
+        for b, (fn, fp) in by_body.items():
+            if fn <= 0.0:
+                continue
+            p = fp / fn
+            R = d.xmat[b].reshape(3, 3)
+            q = R.T @ (p - d.xpos[b])
+            self.log.append((cell.t, b, (float(q[0]), float(q[1]), float(q[2])), fn))
+
+
 # ==================================================================================================================
 # arms
 # ==================================================================================================================
@@ -514,6 +631,8 @@ class ArmRuntime:
     flange_body: int = 0
     tool_subtree_mass: float = 0.0
     tool_com_f: FloatArray = field(default_factory=lambda: np.zeros(3))
+    root_body: int = 0  # the arm's root body (cvel/cacc are expressed about its subtree's centre of mass)
+    link_geoms: Any = None  # bool mask over the model's geoms: this arm's links (without the tool)
     camera: str | None = None
 
     def hold(self) -> None:
@@ -521,6 +640,9 @@ class ArmRuntime:
         self.mode = "joint"
         self.q_ref = self.mj.q
         self.qd_ref = None
+        self.idle_since = 0
+
+    idle_since: int = 0  # control steps since the reference last changed (an idle arm is re-controlled at 125 Hz)
 
     def control(self) -> None:
         """Compute this step's torques and write them to the motors (one compiled call)."""
@@ -535,6 +657,7 @@ class Monitor:
     """What the benchmark checks after a run: peaks and limit counts."""
 
     peak_force_n: dict[str, float] = field(default_factory=dict)  # per arm, compensated wrist force (truth)
+    peak_link_contact_n: dict[str, float] = field(default_factory=dict)  # per arm, contacts on its links (truth)
     force_limit_n: float = 40.0
     force_violations: int = 0
 
@@ -578,11 +701,16 @@ class Cell:
         self._build_threads()
         self._build_held_parts()
         self.bins = {b: _id(self.model, "sensor", f"bin:{b}:scale") for b in self.info.bins}
+        fixtures = list(setup.fixtures) + (["test_bed"] if setup.test_bed is not None else [])
+        self.bins.update({f: _id(self.model, "sensor", f"fixture:{f}:scale") for f in fixtures})
+        self.module_states: dict[str, Any] = {}  # true electrical states (set by the trial), read by the test bed
         mujoco.mj_forward(self.model, self.data)
         for a in self.arms.values():
             a.hold()
         self.settle(0.2)
         self.bin_tare = {b: self.scale(b) for b in self.bins}
+        # the real-time factor counts from here: the first steps compile the numba kernels (once per machine)
+        self.wall_time, self.t_timed = 0.0, self.t
 
     # ---------------------------------------------------------------------------------------------- building
     def _build_arms(self) -> None:
@@ -599,26 +727,37 @@ class Cell:
                                       m.jnt_qposadr[_id(m, "joint", f"{arm_id}/finger_l")],
                                       m.jnt_qposadr[_id(m, "joint", f"{arm_id}/finger_r")])
             elif isinstance(tool_spec, SuctionSpec):
-                acts = [_id(m, "actuator", f"{arm_id}/suck{i}") for i in range(tool_spec.n_cups)]
                 geoms = [_id(m, "geom", f"{arm_id}/cup{i}") for i in range(tool_spec.n_cups)]
-                tool = SuctionRuntime(tool_spec, acts, geoms)
+                tool = SuctionRuntime(tool_spec, arm_id, geoms)
             elif isinstance(tool_spec, NutrunnerSpec):
                 j = _id(m, "joint", f"{arm_id}/spindle")
                 tool = NutrunnerRuntime(tool_spec, arm_id, _id(m, "actuator", f"{arm_id}/spindle_motor"),
                                         int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]),
                                         _id(m, "geom", f"{arm_id}/socket_face"), _id(m, "geom", f"{arm_id}/socket_seat"),
                                         _id(m, "site", f"{arm_id}/socket"), spindle_body=_id(m, "body", f"{arm_id}/spindle"))
+            elif isinstance(tool_spec, CutterSpec):
+                tool = CutterRuntime(tool_spec, arm_id, _id(m, "geom", f"{arm_id}/blade"))
             flange = _id(m, "body", f"{arm_id}/flange")
+            joint = JointImpedance.for_robot(robot)
+            joint.guard = CELL_LIMIT_GUARD
             rt = ArmRuntime(
-                id=arm_id, mj=mj, tool=tool, tool_kind=tool_spec.kind, joint=JointImpedance.for_robot(robot),
-                cart=CartesianImpedance(q_posture=robot.q_home.copy()),
+                id=arm_id, mj=mj, tool=tool, tool_kind=tool_spec.kind, joint=joint,
+                cart=CartesianImpedance(q_posture=robot.q_home.copy(), guard=CELL_LIMIT_GUARD),
                 ft_force=int(m.sensor_adr[_id(m, "sensor", f"{arm_id}/force")]),
                 ft_torque=int(m.sensor_adr[_id(m, "sensor", f"{arm_id}/torque")]),
-                ft_site=_id(m, "site", f"{arm_id}/ft"), flange_body=flange,
+                ft_site=_id(m, "site", f"{arm_id}/ft"), flange_body=flange, root_body=int(m.body_rootid[flange]),
                 tool_subtree_mass=float(m.body_subtreemass[flange]),
                 camera=f"{arm_id}/eye" if spec.camera is not None else None)
             self.arms[arm_id] = rt
             self.monitor.peak_force_n[arm_id] = 0.0
+            self.monitor.peak_link_contact_n[arm_id] = 0.0
+            # the arm's link geoms (not the tool, which the wrist sensor sees): joint-torque collision detection
+            links = set()
+            for b in range(m.nbody):
+                name = m.body(b).name
+                if name.startswith(f"{arm_id}/") and not _in_subtree(m, b, flange):
+                    links.add(b)
+            rt.link_geoms = np.isin(m.geom_bodyid, sorted(links))
 
     def _build_threads(self) -> None:
         m = self.model
@@ -657,7 +796,11 @@ class Cell:
         t0 = time.perf_counter()
         for _ in range(n):
             for a in self.arms.values():
-                a.control()
+                # an arm holding still (a constant joint reference) needs no 500 Hz update: its gravity torque
+                # barely changes, so it is recomputed every fourth step
+                if a.mode != "joint" or a.qd_ref is not None or a.idle_since < 50 or self.steps % 4 == 0:
+                    a.control()
+                a.idle_since += 1
                 if a.tool is not None:
                     a.tool.pre_step(self)
             mujoco.mj_step(m, d)
@@ -670,14 +813,14 @@ class Cell:
                 hp.update(self)
             for a in self.arms.values():
                 tool = a.tool
-                if isinstance(tool, NutrunnerRuntime):
+                if isinstance(tool, (NutrunnerRuntime, SuctionRuntime, CutterRuntime)):
                     tool.post_step(self)
-                elif isinstance(tool, SuctionRuntime) and (self.steps % 5 == 0 or not tool.sealed):
-                    tool.update_seals(self)
-            if self.steps % 10 == 0:
-                self._monitor()
-            for hook in self.step_hooks:
-                hook(self)
+            self._monitor()
+            if self.step_hooks:
+                th = time.perf_counter()
+                for hook in self.step_hooks:
+                    hook(self)
+                t0 += time.perf_counter() - th  # hooks (video, tracing) are not physics time
         self.wall_time += time.perf_counter() - t0
 
     def settle(self, duration: float) -> None:
@@ -699,21 +842,21 @@ class Cell:
     def wrench_ext(self, arm_id: str, noisy: bool = True, payload_kg: float | None = None,
                    payload_com_f: FloatArray | None = None) -> FloatArray:
         """External wrench on the tool (force N, moment N·m about the flange), world axes: the wrist F/T reading
-        with the tool's gravity and the payload's (default: the payload the arm declared) removed."""
+        with the weight and the inertia of the tool and of the payload (default: the payload the arm declared)
+        removed — the force uses the flange's measured acceleration (the rigid tool's ``m (a_com − g)``, as an
+        accelerometer-compensated F/T sensor does; a fast free-space move is not a contact), the moment the
+        static compensation."""
         a = self.arms[arm_id]
         d = self.data
-        s_f = d.sensordata[a.ft_force:a.ft_force + 3]
         s_t = d.sensordata[a.ft_torque:a.ft_torque + 3]
         R = d.site_xmat[a.ft_site].reshape(3, 3)
         m_pay = a.mj.payload_mass if payload_kg is None else payload_kg
         com_pay = a.mj.payload_com_f if payload_com_f is None else payload_com_f
         mg = a.tool_subtree_mass * 9.81
-        f = -(R @ s_f)
-        f[2] += mg
+        f = self._ext_force(a, m_pay, com_pay)
         c = self.data.subtree_com[a.flange_body] - d.site_xpos[a.ft_site]
         tq = -(R @ s_t) + mg * np.array([c[1], -c[0], 0.0])  # − c × (m g), g = (0, 0, −9.81)
         if m_pay > 0:
-            f[2] += m_pay * 9.81
             cp = R @ com_pay
             tq += m_pay * 9.81 * np.array([cp[1], -cp[0], 0.0])
         if noisy and self.ft_noise_n > 0:
@@ -721,12 +864,51 @@ class Cell:
             tq = tq + self.rng.normal(0.0, 0.02 * self.ft_noise_n, 3)
         return np.concatenate([f, tq])
 
+    def _ext_force(self, a: "ArmRuntime", m_pay: float, com_pay_f: FloatArray) -> FloatArray:
+        """External force on the tool and payload (world, N): ``−F_sensor + Σ m (a_com − g)`` over the tool
+        subtree and the payload, the accelerations those of the flange body's rigid motion at each centre of mass
+        (from MuJoCo's ``cvel``/``cacc`` of the step, which the force sensor's evaluation computed; ``cacc``
+        includes ``−g``)."""
+        d = self.data
+        b = a.flange_body
+        return _ext_force_kernel(d.sensordata[a.ft_force:a.ft_force + 3], d.site_xmat[a.ft_site], d.cvel[b], d.cacc[b],
+                                 d.subtree_com[a.root_body], d.subtree_com[b], a.tool_subtree_mass, d.xpos[b],
+                                 d.xmat[b], np.asarray(com_pay_f, dtype=float), float(m_pay))
+
+    def link_contact_n(self, arm_id: str) -> float:
+        """Sum of the normal contact forces on the arm's links (N) — what the joint-torque collision detection of
+        an iiwa, a Panda or a UR (motor-current based) responds to; the tool's contacts are the wrist sensor's."""
+        d = self.data
+        if d.ncon == 0:
+            return 0.0
+        mask = self.arms[arm_id].link_geoms
+        c = d.contact
+        hit = mask[c.geom1] | mask[c.geom2]
+        if not hit.any():
+            return 0.0
+        adr = c.efc_address[hit]
+        adr = adr[adr >= 0]
+        return float(np.sum(d.efc_force[adr])) if adr.size else 0.0
+
     def force_along(self, arm_id: str, direction: FloatArray, noisy: bool = True) -> float:
         """Force the environment pushes the tool with along ``direction`` (world, N)."""
         return float(self.wrench_ext(arm_id, noisy)[:3] @ direction)
 
+    def measure_on_test_bed(self, cid: str) -> Any:
+        """The test bed's measurement of the module lying on it (its instruments read the module's true state with
+        their noise), or ``None`` if its load cell does not carry the module's mass."""
+        from visuomotor.disassembly.electrical import TestBed
+
+        c = self.pack.components[cid]
+        if self.setup.test_bed is None or cid not in self.module_states:
+            return None
+        if self.scale("test_bed") < 0.6 * c.mass_kg:
+            return None
+        bed: TestBed = self.setup.test
+        return bed.measure(self.module_states[cid], self.rng)
+
     def scale(self, name: str) -> float:
-        """Load-cell reading of a bin (kg, minus the tare once taken)."""
+        """Load-cell reading of a bin or fixture (kg, minus the tare once taken)."""
         adr = int(self.model.sensor_adr[self.bins[name]])
         kg = float(self.data.sensordata[adr + 2]) / 9.81
         return kg - getattr(self, "bin_tare", {}).get(name, 0.0)
@@ -757,15 +939,51 @@ class Cell:
         return T
 
     def _monitor(self) -> None:
+        sub = self.steps % 5
         for a in self.arms.values():
-            f = float(np.linalg.norm(self.wrench_ext(a.id, noisy=False)[:3]))
+            if sub and a.mode == "joint" and a.qd_ref is None and a.idle_since >= 50:
+                continue  # an arm holding still is sampled every fifth step (10 ms), a working one every step
+            fv = self._ext_force(a, a.mj.payload_mass, a.mj.payload_com_f)
+            f = math.sqrt(float(fv @ fv))
             if f > self.monitor.peak_force_n[a.id]:
                 self.monitor.peak_force_n[a.id] = f
             if f > self.monitor.force_limit_n:
                 self.monitor.force_violations += 1
+        if self.steps % 5 == 0 and self.data.ncon:
+            for a in self.arms.values():
+                fl = self.link_contact_n(a.id)
+                if fl > self.monitor.peak_link_contact_n[a.id]:
+                    self.monitor.peak_link_contact_n[a.id] = fl
 
     def real_time_factor(self) -> float:
-        return self.t / self.wall_time if self.wall_time > 0 else float("nan")
+        """Simulated time per second of physics wall time (the steps without their hooks), since construction."""
+        return (self.t - self.t_timed) / self.wall_time if self.wall_time > 0 else float("nan")
 
     def limit_counts(self) -> dict[str, Any]:
         return {a.id: a.mj.monitor.as_dict() for a in self.arms.values()}
+
+
+@jit
+def _ext_force_kernel(s_f: FloatArray, site_xmat: FloatArray, cvel: FloatArray, cacc: FloatArray, c: FloatArray,
+                      com_tool: FloatArray, m_tool: float, x_flange: FloatArray, xmat_flange: FloatArray,
+                      com_pay_f: FloatArray, m_pay: float) -> FloatArray:
+    """``−R_s s_f + m_tool a(com_tool) + m_pay a(com_pay)`` with ``a(p) = a_c + α × r + ω × (v_c + ω × r)``,
+    ``r = p − c`` (see :meth:`Cell._ext_force`)."""
+    R_s = site_xmat.reshape(3, 3)
+    f = -(R_s @ s_f)
+    w, v_c, alpha, a_c = cvel[:3], cvel[3:], cacc[:3], cacc[3:]
+    r = com_tool - c
+    f += m_tool * (a_c + np.cross(alpha, r) + np.cross(w, v_c + np.cross(w, r)))
+    if m_pay > 0.0:
+        rp = x_flange + xmat_flange.reshape(3, 3) @ com_pay_f - c
+        f += m_pay * (a_c + np.cross(alpha, rp) + np.cross(w, v_c + np.cross(w, rp)))
+    return f
+
+
+def _in_subtree(m: Any, b: int, root: int) -> bool:
+    """Whether body ``b`` is ``root`` or one of its descendants."""
+    while b > 0:
+        if b == root:
+            return True
+        b = int(m.body_parentid[b])
+    return False

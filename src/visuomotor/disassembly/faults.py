@@ -12,8 +12,8 @@ fault              what it does in the cell
                    a forgotten clip) — more than the task force limit
 ``suction_leak``   a worn cup or a leaking line: the achieved vacuum is ``fraction`` of the nominal one, decaying
                    further at ``decay_per_s`` while the part is held
-``grasp_loss``     the gripper's grasp force drops to ``fraction`` of its setting once the part is lifted
-                   (pressure loss, a slipping pad)
+``grasp_loss``     the gripper's grasp force drops to ``fraction`` (≤ 1 %) of its setting once the part is
+                   lifted (the pneumatic pressure lost, a finger's drive failing)
 ``pose_error``     perception reports the target displaced by ``offset_m`` (random direction in the horizontal
                    plane) and rotated by ``yaw_deg`` about the vertical
 =================  ============================================================================================
@@ -36,7 +36,7 @@ FAULTS: dict[str, dict[str, tuple[float, float]]] = {
     "misaligned_bolt": {"offset_m": (0.0025, 0.004)},
     "stuck_part": {"force_n": (80.0, 300.0)},
     "suction_leak": {"fraction": (0.15, 0.45), "decay_per_s": (0.0, 0.3)},
-    "grasp_loss": {"fraction": (0.02, 0.1)},
+    "grasp_loss": {"fraction": (0.0, 0.01)},
     "pose_error": {"offset_m": (0.008, 0.025), "yaw_deg": (-8.0, 8.0)},
 }
 
@@ -47,6 +47,27 @@ APPLICABLE: dict[str, tuple[str, ...]] = {
     "sort": ("suction_leak", "pose_error"),
     "cut": ("pose_error",),
 }
+
+#: the failure reasons that count as a fault handled correctly (besides a recovery: the referee confirms the task
+#: done although the fault was active); a benchmark trial with the fault active and any other ending counts as
+#: mishandled, a claimed success the referee rejects as a silent failure
+EXPECTED_REASONS: dict[str, tuple[str, ...]] = {
+    "seized_bolt": ("bolt_seized",),
+    "misaligned_bolt": ("engagement_failed",),
+    "stuck_part": ("part_stuck",),
+    "suction_leak": ("vacuum_low", "grasp_lost", "grasp_failed"),
+    "grasp_loss": ("grasp_lost",),
+    "pose_error": ("target_not_found", "servo_not_converged", "engagement_failed", "grasp_failed", "path_deviation"),
+}
+
+
+def fault_handled(active: list[str], success: bool, reason: str | None, verdict_success: bool) -> bool:
+    """Whether a trial with the faults ``active`` ended correctly: the task verifiably done (a recovery), or a
+    failure whose reason is one a planner can act on for one of the active faults (:data:`EXPECTED_REASONS`).
+    A claimed success that the referee rejects is never handled."""
+    if success:
+        return verdict_success
+    return any(reason in EXPECTED_REASONS.get(f, ()) for f in active)
 
 
 @dataclass

@@ -40,10 +40,60 @@ class MoveResult:
         return self.ok
 
 
-def ik_tcp(arm: Any, wMt: FloatArray, rng: np.random.Generator | None = None, seeds: int = 6,
-           margin: float = 0.05) -> FloatArray | None:
+def elbow_up(robot: Any, q: FloatArray, tol_m: float = 0.02) -> bool:
+    """Whether the elbow of ``robot`` at ``q`` lies above the segment from its shoulder to its wrist (world z):
+    shoulder = joint-2 origin, elbow = joint-``⌈n/2⌉`` origin, wrist = the next joint's origin. An elbow-down
+    arm reaching into a bin sweeps its upper arm along the floor and the bins' rims."""
+    X = robot.fk_all(q)
+    e = (robot.n - 1) // 2
+    p_s, p_e, p_w = X[1, :3, 3], X[e, :3, 3], X[e + 1, :3, 3]
+    d = p_w - p_s
+    n2 = float(d @ d)
+    if n2 < 1e-9:
+        return True
+    t = float((p_e - p_s) @ d) / n2
+    return bool(p_e[2] >= p_s[2] + t * d[2] - tol_m)
+
+
+def folds(robot: Any, q_from: FloatArray, q_to: FloatArray) -> bool:
+    """Whether a joint move from ``q_from`` to ``q_to`` takes the elbow through its folded position (the forearm
+    through the upper arm): for an elbow joint whose range exceeds a turn (the UR's ±2π), the move must not cross
+    an odd multiple of π. Arms whose elbow range is under a turn (iiwa, Panda) cannot fold."""
+    e = (robot.n - 1) // 2
+    if robot.q_max[e] - robot.q_min[e] <= 2 * math.pi:
+        return False
+    a, b = sorted((float(q_from[e]), float(q_to[e])))
+    k = math.ceil((a - math.pi) / (2 * math.pi))  # the first odd multiple (2k+1)π at or above a
+    return (2 * k + 1) * math.pi <= b
+
+
+def stretches(robot: Any, q_from: FloatArray, q_to: FloatArray) -> bool:
+    """Whether a joint move passes the elbow through the straight arm (elbow angle a multiple of 2π): the
+    elbow singularity between the two elbow branches, where the arm reaches its full length — a transit through
+    it lifts the tool to the arm's reach and loses a Cartesian direction."""
+    e = (robot.n - 1) // 2
+    a, b = sorted((float(q_from[e]), float(q_to[e])))
+    k = math.ceil(a / (2 * math.pi))
+    return 2 * k * math.pi <= b
+
+
+def flips_wrist(robot: Any, q_from: FloatArray, q_to: FloatArray) -> bool:
+    """Whether a joint move turns the wrist through its singularity (the second-to-last joint crossing a
+    multiple of π, where the last two axes align): between the two wrist branches the tool swings through the
+    horizontal, and a carried part through the arm's own wrist."""
+    w = robot.n - 2
+    a, b = sorted((float(q_from[w]), float(q_to[w])))
+    k = math.ceil(a / math.pi)
+    return k * math.pi <= b
+
+
+def ik_tcp(arm: Any, wMt: FloatArray, rng: np.random.Generator | None = None, seeds: int = 12,
+           margin: float = 0.05, prefer_elbow_up: bool = True) -> FloatArray | None:
     """Joint angles that put the TCP of ``arm`` (an :class:`~visuomotor.disassembly.cell.ArmRuntime`) at
-    ``wMt``, within ``[q_min + m, q_max − m]`` (``m`` = ``margin`` of each range); ``None`` if no seed converges."""
+    ``wMt``, within ``[q_min + m, q_max − m]`` (``m`` = ``margin`` of each range); ``None`` if no seed converges.
+    Solutions reached by folding the elbow (:func:`folds`) are discarded; of the others, one that keeps the elbow
+    and wrist branches (no :func:`stretches`, no :func:`flips_wrist`) wins, then an elbow-up one
+    (:func:`elbow_up`), then the one nearest to the current configuration."""
     robot = arm.mj.robot
     wMf = wMt @ inverse(arm.mj.fMt)
     span = robot.q_max - robot.q_min
@@ -51,18 +101,49 @@ def ik_tcp(arm: Any, wMt: FloatArray, rng: np.random.Generator | None = None, se
     rng = rng or np.random.default_rng(0)
     q_now = arm.mj.q
     starts = [np.clip(q_now, lo, hi), np.clip(robot.q_home, lo, hi)]
+    # the current and home configurations with the base joint turned towards the goal (joint 1 turns about the
+    # base's vertical): DLS from there keeps the elbow and wrist the way they are
+    b = robot.base
+    for q_ref in (q_now, robot.q_home):
+        here = (inverse(b) @ robot.fk(q_ref))[:2, 3]
+        goal = (inverse(b) @ wMf)[:2, 3]
+        if np.linalg.norm(here) > 0.05 and np.linalg.norm(goal) > 0.05:
+            q0 = np.array(q_ref, dtype=float)
+            q0[0] += math.atan2(goal[1], goal[0]) - math.atan2(here[1], here[0])
+            starts.append(np.clip(nearest_turn(q0, q_now, lo, hi), lo, hi))
+    # and the current configuration with the last joint turned by the tool's yaw to the goal (about the tool axis)
+    R_rel = robot.fk(q_now)[:3, :3].T @ wMf[:3, :3]
+    if R_rel[2, 2] > 0.7:
+        q0 = np.array(q_now, dtype=float)
+        q0[-1] += math.atan2(R_rel[1, 0], R_rel[0, 0])
+        starts.insert(1, np.clip(nearest_turn(q0, q_now, lo, hi), lo, hi))
     starts += [rng.uniform(lo, hi) for _ in range(seeds)]
-    best, best_d = None, np.inf
+    best, best_d = None, (True, True, np.inf)
     for q0 in starts:
         res = solve_ik(robot, wMf, q0, damping=0.02, max_iterations=400, tol_position=2e-4, tol_orientation=2e-3,
-                       step=0.7)
-        if res.success and np.all(res.q >= lo - 1e-9) and np.all(res.q <= hi + 1e-9):
-            d = float(np.abs(res.q - q_now).max())
+                       step=0.7, limit_margin=margin * span)  # type: ignore[arg-type]
+        q = nearest_turn(res.q, q_now, lo, hi)
+        if res.success and np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9) and not folds(robot, q_now, q):
+            down = prefer_elbow_up and not elbow_up(robot, q)
+            switch = stretches(robot, q_now, q) or flips_wrist(robot, q_now, q)
+            d = (switch, down, float(np.abs(q - q_now).max()))
             if d < best_d:
-                best, best_d = res.q, d
-            if d < 0.5:
+                best, best_d = q, d
+            if d[2] < 0.5 and not down and not switch:
                 break
     return best
+
+
+def nearest_turn(q: FloatArray, q_ref: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """``q`` with each joint moved by whole turns (±2π) towards ``q_ref`` where its range allows (UR joints span
+    ±2π: the same pose has several joint values)."""
+    q = np.array(q, dtype=float)
+    for i in range(q.shape[0]):
+        for k in (-2, -1, 1, 2):
+            c = q[i] + 2 * math.pi * k
+            if lo[i] <= c <= hi[i] and abs(c - q_ref[i]) < abs(q[i] - q_ref[i]):
+                q[i] = c
+    return q
 
 
 def _quintic(s: float) -> tuple[float, float]:
@@ -88,6 +169,7 @@ def move_joints(cell: Any, arm_id: str, q_goal: FloatArray, speed: float = 0.35,
         p, v = _quintic(k * cell.dt / T)
         arm.q_ref = q0 + p * dq
         arm.qd_ref = v / T * dq
+        arm.idle_since = 0
         cell.step()
         if guard is not None and k % 5 == 0:
             why = guard(cell)
@@ -95,12 +177,14 @@ def move_joints(cell: Any, arm_id: str, q_goal: FloatArray, speed: float = 0.35,
                 arm.hold()
                 return MoveResult(False, "guard", why, cell.t - t0)
     arm.q_ref, arm.qd_ref = np.asarray(q_goal, dtype=float).copy(), None
+    arm.idle_since = 0
     cell.settle(settle)
     return MoveResult(True, duration_s=cell.t - t0)
 
 
 def set_cartesian(arm: Any, wMt: FloatArray, twist: FloatArray | None = None, wrench: FloatArray | None = None) -> None:
     arm.mode = "cartesian"
+    arm.idle_since = 0
     arm.wMt_ref = np.array(wMt, dtype=float)
     arm.twist_ref = twist
     arm.wrench_ff = wrench
@@ -172,11 +256,14 @@ def guarded_move(cell: Any, arm_id: str, direction: FloatArray, distance: float,
 
 
 def force_guard(arm_id: str, limit_n: float, exclude_payload: bool = True) -> Guard:
-    """Trips with ``"force_limit"`` when the compensated wrist force exceeds ``limit_n``."""
+    """Trips with ``"force_limit"`` when the compensated wrist force exceeds ``limit_n``, or with ``"collision"``
+    when the arm's collision detection (contact force on its links) does."""
 
     def g(cell: Any) -> str | None:
         f = float(np.linalg.norm(cell.wrench_ext(arm_id)[:3]))
-        return "force_limit" if f > limit_n else None
+        if f > limit_n:
+            return "force_limit"
+        return "collision" if cell.link_contact_n(arm_id) > limit_n else None
 
     return g
 

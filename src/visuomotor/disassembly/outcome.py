@@ -27,6 +27,7 @@ REASONS: dict[str, str] = {
     "bolt_seized": "the fastener did not turn at the tool's maximum torque",
     "not_released": "the fastener turned but did not come free within the expected turns",
     "force_limit": "the wrist force reached the task force limit",
+    "collision": "an arm link touched the cell (the arm's joint-torque collision detection tripped)",
     "part_stuck": "the part did not come free while lifting within the force limit",
     "vacuum_low": "the suction cups did not reach the vacuum the payload needs",
     "grasp_failed": "the gripper or cups closed on nothing",

@@ -11,6 +11,9 @@ A pack file describes a pack the way a disassembly engineer does, without code:
   geometry, mass, what they rest on (``parent``), the fasteners that hold them (explicit positions or a
   perimeter pattern), what else must come off first (``blocked_by``) and any sealant/glue force
   (``adhesion_n``);
+* ``benchmark_targets``: per skill (``unbolt``, ``remove_part``, ``sort``, ``cut``) the expanded ids the benchmark
+  runs it on, each checked to be of a kind the skill acts on (threaded fasteners, removable parts, modules, module
+  covers);
 * ``parameters`` that are uncertain and therefore not constants: any value written ``"${name}"`` takes
   ``parameters[name]``, and a user overrides them per run (``{"parameters.name": value}``).
 
@@ -40,6 +43,7 @@ import yaml
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from visuomotor._jit import jit
 from visuomotor.disassembly.electrical import ElectricalSpec
 from visuomotor.disassembly.threads import ISO_METRIC, thread
 
@@ -57,6 +61,14 @@ ComponentType = Literal[
 ]
 FastenerKind = Literal["bolt", "nut", "screw", "clip", "connector"]
 GraspKind = Literal["gripper", "suction", "none"]
+#: what a benchmark target of each skill must be: fastener kinds (unbolt) or component types
+BENCHMARK_TARGET_TYPES: dict[str, tuple[str, ...]] = {
+    "unbolt": ("bolt", "nut", "screw"),  # threaded fasteners
+    "remove_part": ("upper_case", "service_plug", "controller", "junction_box", "cover", "bus_bar", "bus_bar_cover",
+                    "terminal_cover", "end_plate", "module", "module_cover", "cell", "member", "bracket", "heater"),
+    "sort": ("module", "cell"),
+    "cut": ("module_cover", "cover", "bus_bar_cover"),  # what the cut skill accepts; the benchmark cuts module covers
+}
 AXES = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0),
         "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
 
@@ -123,7 +135,7 @@ class FastenerDefaults(_Strict):
     running_fraction: float = Field(0.1, gt=0, le=1.0)
     length_m: float | None = Field(None, gt=0, le=1.0)
     mass_kg: float | None = Field(None, gt=0, le=5.0)
-    bin: str = "recycle"
+    bin: Literal["reuse", "second_life", "recycle", "waste"] = "recycle"
 
     @field_validator("thread")
     @classmethod
@@ -202,7 +214,7 @@ class ComponentSpec(_Strict):
     covers: Literal["inside", "none"] = "none"  # "inside": blocks every part whose centre lies under it
     adhesion_n: float = Field(0.0, ge=0, le=5000)
     grasp: GraspKind | None = None
-    bin: str = "recycle"
+    bin: Literal["reuse", "second_life", "recycle", "waste"] = "recycle"
 
     @field_validator("id")
     @classmethod
@@ -244,6 +256,8 @@ class ModuleTypeSpec(_Strict):
     internal_resistance_ohm: float = Field(gt=0, le=10)
     terminal_face: Literal["+width", "-width", "+length", "-length"] = "+width"
     terminal_spacing_m: float = Field(0.2, gt=0, le=5)
+    terminal_height_m: float = Field(0.006, ge=0, le=0.1)  # terminal posts the bus bars sit on
+    terminal_size_m: float = Field(0.012, gt=0, le=0.1)
     cover_mass_kg: float = Field(0.25, gt=0, le=50)
     cover_thickness_m: float = Field(0.001, gt=0, le=0.05)
 
@@ -280,6 +294,7 @@ class CoverSpec(_Strict):
     material: str = "plastic"
     fastener: FastenerKind = "clip"
     adhesion_n: float = Field(0.0, ge=0, le=5000)
+    bin: Literal["reuse", "second_life", "recycle", "waste"] = "waste"
 
 
 class StackSpec(_Strict):
@@ -342,6 +357,23 @@ class PackSpec(_Strict):
     stacks: list[StackSpec] = Field(default_factory=list)
     components: list[ComponentSpec] = Field(min_length=1)
     electrical: ElectricalSpec = Field(default_factory=ElectricalSpec)
+    #: the benchmark's targets of each skill (expanded ids, e.g. ``front_lh.bb03.b01``), in a fixed order; the
+    #: first one is the skill's default target. Checked against the expanded pack (:func:`_check_targets`).
+    benchmark_targets: dict[str, list[str]] = Field(default_factory=dict)
+
+    @field_validator("benchmark_targets")
+    @classmethod
+    def _targets(cls, v: dict[str, list[str]]) -> dict[str, list[str]]:
+        for skill, ids in v.items():
+            if skill not in BENCHMARK_TARGET_TYPES:
+                raise ValueError(f"unknown skill {skill!r}; benchmark_targets keys must be among "
+                                 f"{', '.join(BENCHMARK_TARGET_TYPES)}")
+            if not ids:
+                raise ValueError(f"{skill}: list at least one target (or leave the skill out)")
+            dup = sorted({x for x in ids if ids.count(x) > 1})
+            if dup:
+                raise ValueError(f"{skill}: duplicate targets {', '.join(dup)}")
+        return v
 
     @model_validator(mode="after")
     def _refs(self) -> "PackSpec":
@@ -554,6 +586,7 @@ class PackModel:
     electrical: dict[str, float]
     spec: PackSpec
     published_envelope_m: list[float] | None = None
+    benchmark_targets: dict[str, list[str]] = field(default_factory=dict)
 
     # ---------------------------------------------------------------------------------------------- queries
     def modules(self) -> list[Component]:
@@ -578,14 +611,71 @@ class PackModel:
 
     def blockers(self, item_id: str) -> list[str]:
         """What must be removed directly before ``item_id`` can come off: its fasteners, the components listed in
-        ``blocked_by`` and, for a fastener, whatever blocks access to it (a cover over it)."""
+        ``blocked_by`` and, for a fastener, whatever blocks access to it: a cover over the part it holds, and any
+        removable part in the tool's way (:meth:`access_blockers`)."""
         if item_id in self.fasteners:
             f = self.fasteners[item_id]
             held = self.components[f.holds]
-            return [b for b in held.blocked_by if self.components[b].type in ("upper_case", "cover", "bus_bar_cover",
-                                                                              "terminal_cover")]
+            covers = [b for b in held.blocked_by if self.components[b].type in ("upper_case", "cover", "bus_bar_cover",
+                                                                                "terminal_cover")]
+            return covers + [b for b in self.access_blockers(item_id) if b not in covers]
         c = self.components[item_id]
         return list(c.fasteners) + list(c.blocked_by)
+
+    #: how far out along a fastener's axis the socket tool (and the flange behind it) needs free space (m), from
+    #: ``ACCESS_START_M`` above the head top
+    ACCESS_LENGTH_M = 0.35
+    ACCESS_START_M = 0.004
+    #: radius of the socket tool's body (a nutrunner's 30–35 mm housing)
+    ACCESS_RADIUS_M = 0.03
+
+    def access_blockers(self, fid: str) -> list[str]:
+        """Removable components a socket coming down the fastener's axis would hit: any box crossed by the axis
+        between ``ACCESS_START_M`` and ``ACCESS_LENGTH_M`` above the head top within the tool body's radius
+        ``ACCESS_RADIUS_M`` of the axis. Parts that cannot be removed (lower case, stack frames, cells, module covers) and the part the
+        fastener holds are not counted. Cached per fastener."""
+        cache = self.__dict__.setdefault("_access_cache", {})
+        if fid in cache:
+            return cache[fid]
+        f = self.fasteners[fid]
+        if "_access_boxes" not in self.__dict__:
+            skip = {"lower_case", "stack_frame", "cell", "module_cover"}
+            owners, C, R, H = [], [], [], []
+            for c in self.components.values():
+                if c.type in skip:
+                    continue
+                for b in c.boxes:
+                    owners.append(c.id)
+                    C.append(b.center)
+                    R.append(b.R)
+                    H.append(0.5 * b.size)
+            self.__dict__["_access_boxes"] = (owners, np.array(C), np.array(R), np.array(H))
+        owners, C, R, H = self.__dict__["_access_boxes"]
+        # the tool's volume, sampled: discs of radius ACCESS_RADIUS_M (centre, rings at r/2 and r) every 3 mm
+        a = f.axis / np.linalg.norm(f.axis)
+        u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(a, u)
+        ang = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+        ring = np.vstack([np.zeros((1, 3))] + [rr * (np.outer(np.cos(ang), u) + np.outer(np.sin(ang), v))
+                                               for rr in (0.5 * self.ACCESS_RADIUS_M, self.ACCESS_RADIUS_M)])
+        s = np.arange(self.ACCESS_START_M, self.ACCESS_LENGTH_M, 0.003)
+        pts = (f.head_pos[None, None, :] + s[:, None, None] * a[None, None, :] + ring[None, :, :]).reshape(-1, 3)
+        # only boxes whose bounding sphere comes near the sampled volume
+        p0, p1 = f.head_pos + s[0] * a, f.head_pos + s[-1] * a
+        t = np.clip((C - p0) @ (p1 - p0) / float((p1 - p0) @ (p1 - p0)), 0.0, 1.0)
+        near = np.linalg.norm(C - (p0 + t[:, None] * (p1 - p0)), axis=1) <= np.linalg.norm(H, axis=1) + \
+            self.ACCESS_RADIUS_M + 1e-9
+        idx = np.flatnonzero(near)
+        local = np.einsum("bji,bpj->bpi", R[idx], pts[None, :, :] - C[idx, None, :])  # (b, P, 3) in box axes
+        hit = np.all(np.abs(local) <= H[idx, None, :], axis=2).any(axis=1)
+        out: list[str] = []
+        for k in idx[hit]:
+            o = owners[int(k)]
+            if o != f.holds and o not in out:
+                out.append(o)
+        cache[fid] = out
+        return out
 
     def prerequisites(self, item_id: str) -> list[str]:
         """Everything that must be removed before ``item_id``, in a valid removal order (depth-first, blockers
@@ -770,13 +860,25 @@ class _Expander:
         outer = plate_center + 0.5 * ep.thickness_m * stack_dir
         pts = [outer + a * off_l * i_l + b * off_w * i_w for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
         plate.fasteners = self.add_fasteners(plate_id, ep.bolts, pts, stack_dir)
-        # modules, their covers and cells
+        # terminal face of the modules and the direction along it between the two terminals
+        face_axis = {"+width": ax["width"], "-width": -ax["width"], "+length": ax["length"],
+                     "-length": -ax["length"]}[mt.terminal_face]
+        face_half = 0.5 * (W if "width" in mt.terminal_face else L)
+        along = ax["length"] if "width" in mt.terminal_face else ax["width"]
+        post = mt.terminal_height_m
+        Rpost = np.column_stack([stack_dir, np.cross(face_axis, stack_dir), face_axis])
+        # modules (with their two terminal posts), their covers and cells
         cell_R = R
         module_ids = []
         for k in range(n):
             mid = f"{s.id}.m{k + 1:02d}"
             mc = center + (-half_block + 0.5 * T + k * pitch) * stack_dir
             mboxes = [Box(mc, R, np.array([L, W, T]))]
+            if post > 0:
+                for sgn in (1.0, -1.0):
+                    pc = mc + (face_half + 0.5 * post) * face_axis + sgn * 0.5 * mt.terminal_spacing_m * along
+                    mboxes.append(Box(pc, Rpost, np.array([min(mt.terminal_size_m, T - 0.002), mt.terminal_size_m,
+                                                           post])))
             blocked = [plate_id]
             if vertical and stack_dir[2] > 0 and k < n - 1:
                 blocked.append(f"{s.id}.m{k + 2:02d}")  # the module above
@@ -803,17 +905,14 @@ class _Expander:
                     id=f"{mid}.c{c + 1}", type="cell", name=f"{mid} cell {c + 1}", boxes=[Box(cc, cell_R, size)],
                     mass_kg=ct.mass_kg, material="cell", parent=mid, blocked_by=[f"{mid}.cover"], grasp="suction",
                     stack=s.id, index=c))
-        # bus bars on the terminal face between neighbours, two terminal bolts each
-        face_axis = {"+width": ax["width"], "-width": -ax["width"], "+length": ax["length"],
-                     "-length": -ax["length"]}[mt.terminal_face]
-        face_half = 0.5 * (W if "width" in mt.terminal_face else L)
-        along = ax["length"] if "width" in mt.terminal_face else ax["width"]
+        # bus bars on the terminal posts between neighbours, two terminal bolts each
         bb_ids: list[str] = []
         if s.bus_bars is not None and n > 1:
             bb = s.bus_bars
             for k in range(n - 1):
                 side = 0.5 * mt.terminal_spacing_m * (1 if k % 2 == 0 else -1)
-                p_a = center + (-half_block + 0.5 * T + k * pitch) * stack_dir + face_half * face_axis + side * along
+                p_a = (center + (-half_block + 0.5 * T + k * pitch) * stack_dir + (face_half + post) * face_axis
+                       + side * along)
                 p_b = p_a + pitch * stack_dir
                 mid_p = 0.5 * (p_a + p_b) + 0.5 * bb.size_m[2] * face_axis
                 Rb = np.column_stack([stack_dir, np.cross(face_axis, stack_dir), face_axis])
@@ -833,8 +932,8 @@ class _Expander:
         if s.bus_bar_cover is not None:
             cv = s.bus_bar_cover
             cov_local = np.abs(R.T @ ext)  # block extents in module axes
-            # the cover rests on the terminal bolts' heads (bus bar 3 mm + M6 head 4 mm + 0.5 mm clearance)
-            c_center = center + (face_half + 0.0075 + 0.5 * cv.thickness_m) * face_axis
+            # the cover rests on the terminal bolts' heads (posts, bus bar 3 mm, M6 head 4 mm, 0.5 mm clearance)
+            c_center = center + (face_half + post + 0.0075 + 0.5 * cv.thickness_m) * face_axis
             Rc = np.column_stack([stack_dir, np.cross(face_axis, stack_dir), face_axis])
             span = float(np.abs(stack_dir) @ ext)
             width = float(np.abs(along) @ np.abs(R) @ np.array([L, W, T]))
@@ -843,7 +942,7 @@ class _Expander:
             cid = f"{s.id}.bus_bar_cover"
             cover = Component(id=cid, type="bus_bar_cover", name=f"{s.id} bus-bar cover", boxes=cboxes,
                               mass_kg=_mass(cboxes, cv.material, cv.mass_kg), material=cv.material, parent=frame_id,
-                              adhesion_n=cv.adhesion_n, stack=s.id, removal_axis=face_axis.copy())
+                              adhesion_n=cv.adhesion_n, stack=s.id, removal_axis=face_axis.copy(), bin=cv.bin)
             cover.grasp = _default_grasp("bus_bar_cover", cboxes, cover.mass_kg)
             self.add_component(cover)
             corners = [c_center + a * 0.45 * span * stack_dir + b * 0.4 * width * along
@@ -854,13 +953,16 @@ class _Expander:
                 self.components[b].blocked_by.append(cid)
             if s.terminal_covers:
                 for end, k in (("neg", 0), ("pos", n - 1)):
-                    p = center + (-half_block + 0.5 * T + k * pitch) * stack_dir + face_half * face_axis
-                    p = p + (0.5 * mt.terminal_spacing_m if k % 2 else -0.5 * mt.terminal_spacing_m) * along
-                    tb = [Box(p + 0.01 * face_axis, Rc, np.array([0.03, 0.03, 0.02]))]
+                    # a module's free terminal is on the side its bus bar does not use
+                    j = 0 if k == 0 else n - 2
+                    side = -(1 if j % 2 == 0 else -1) * 0.5 * mt.terminal_spacing_m
+                    p = center + (-half_block + 0.5 * T + k * pitch) * stack_dir + (face_half + post) * face_axis
+                    p = p + side * along
+                    tb = [Box(p + 0.0035 * face_axis, Rc, np.array([0.03, 0.03, 0.006]))]  # a cap on the post
                     tid = f"{s.id}.terminal_cover_{end}"
                     tc = Component(id=tid, type="terminal_cover", name=f"{s.id} {end} terminal cover", boxes=tb,
                                    mass_kg=0.02, material="plastic", parent=module_ids[k], blocked_by=[cid],
-                                   grasp="gripper", stack=s.id, removal_axis=face_axis.copy())
+                                   grasp="gripper", stack=s.id, removal_axis=face_axis.copy(), bin="waste")
                     self.add_component(tc)
                     self.components[module_ids[k]].blocked_by.append(tid)
         # stack mounting nuts on brackets at the footprint corners (the frame's base)
@@ -955,9 +1057,87 @@ def expand(spec: PackSpec) -> PackModel:
     model = PackModel(name=spec.name, title=spec.title, frame=spec.frame, mass_kg=spec.mass_kg,
                       components=ex.components, fasteners=ex.fasteners, stacks=ex.stacks, module_types=module_types,
                       cell_types=dict(spec.cell_types), parameters=dict(spec.parameters),
-                      electrical=spec.electrical.model_dump(), spec=spec, published_envelope_m=spec.published_envelope_m)
+                      electrical=spec.electrical.model_dump(), spec=spec,
+                      published_envelope_m=spec.published_envelope_m,
+                      benchmark_targets={k: list(v) for k, v in spec.benchmark_targets.items()})
     _check_physics(model)
+    _check_targets(model)
     return model
+
+
+def _check_targets(pack: PackModel) -> None:
+    """Every benchmark target resolves to an item of the kind its skill acts on."""
+    for skill, ids in pack.benchmark_targets.items():
+        allowed = BENCHMARK_TARGET_TYPES[skill]
+        for i, tid in enumerate(ids):
+            where = f"benchmark_targets.{skill}[{i}]"
+            if skill == "unbolt":
+                f = pack.fasteners.get(tid)
+                if f is None:
+                    raise PackError(f"{where}: {_unknown(tid, list(pack.fasteners), 'fastener')}")
+                if f.kind not in allowed:
+                    raise PackError(f"{where}: {tid!r} is a {f.kind}, unbolt needs a threaded fastener "
+                                    f"({', '.join(allowed)})")
+                continue
+            c = pack.components.get(tid)
+            if c is None:
+                raise PackError(f"{where}: {_unknown(tid, list(pack.components), 'component')}")
+            if c.type not in allowed:
+                raise PackError(f"{where}: {tid!r} is a {c.type}, {skill} needs one of {', '.join(allowed)}")
+
+
+def _obb_overlap(a: Box, b: Box, tol: float) -> bool:
+    """Whether two boxes interpenetrate by more than ``tol`` (m) — separating-axis test on the 15 axes."""
+    return bool(_sat(np.ascontiguousarray(a.R), np.ascontiguousarray(b.R), 0.5 * a.size, 0.5 * b.size,
+                     b.center - a.center, float(tol)))
+
+
+@jit
+def _sat(Ra: FloatArray, Rb: FloatArray, ha: FloatArray, hb: FloatArray, d: FloatArray, tol: float) -> bool:
+    for k in range(15):
+        if k < 3:
+            u = Ra[:, k].copy()
+        elif k < 6:
+            u = Rb[:, k - 3].copy()
+        else:
+            i, j = (k - 6) // 3, (k - 6) % 3
+            u = np.cross(Ra[:, i].copy(), Rb[:, j].copy())
+        n = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+        if n < 1e-9:
+            continue
+        u = u / n
+        ra = np.sum(ha * np.abs(Ra.T @ u))
+        rb = np.sum(hb * np.abs(Rb.T @ u))
+        if abs(d @ u) > ra + rb - tol:
+            return False
+    return True
+
+
+def overlapping_parts(pack: PackModel, tol: float = 5e-4) -> list[tuple[str, str]]:
+    """Pairs of components whose boxes interpenetrate by more than ``tol`` although neither contains the other
+    (a part's parent chain, e.g. cells and cover inside their module, is allowed to overlap it)."""
+
+    def ancestors(cid: str) -> set[str]:
+        out, c = set(), pack.components[cid].parent
+        while c is not None and c in pack.components and c not in out:
+            out.add(c)
+            c = pack.components[c].parent
+        return out
+
+    comps = [c for c in pack.components.values() if c.type not in ("lower_case",)]
+    lo = np.array([c.aabb()[0] for c in comps])
+    hi = np.array([c.aabb()[1] for c in comps])
+    anc = {c.id: ancestors(c.id) for c in comps}
+    bad = []
+    for i, a in enumerate(comps):
+        cand = np.flatnonzero(np.all(lo[i + 1:] < hi[i] - tol, axis=1) & np.all(hi[i + 1:] > lo[i] + tol, axis=1))
+        for j in cand + i + 1:
+            b = comps[j]
+            if b.id in anc[a.id] or a.id in anc[b.id]:
+                continue
+            if any(_obb_overlap(x, y, tol) for x in a.boxes for y in b.boxes):
+                bad.append((a.id, b.id))
+    return bad
 
 
 def _check_physics(pack: PackModel) -> None:
@@ -975,6 +1155,11 @@ def _check_physics(pack: PackModel) -> None:
     if listed + lower_mass > pack.mass_kg * 1.0001:
         raise PackError(f"mass_kg: the listed parts weigh {listed + lower_mass:.1f} kg, more than the pack's "
                         f"{pack.mass_kg:.1f} kg")
+    clash = overlapping_parts(pack)
+    if clash:
+        listed_pairs = ", ".join(f"{a} ↔ {b}" for a, b in clash[:6])
+        raise PackError(f"components overlap (boxes interpenetrate by more than 0.5 mm): {listed_pairs}"
+                        + (f" and {len(clash) - 6} more" if len(clash) > 6 else ""))
     lo, hi = lower[0].aabb()
     hi = hi.copy()
     hi[2] = np.inf  # parts stand on the floor; the height is bounded by the upper case, not the floor
@@ -1065,7 +1250,25 @@ def available_packs() -> list[str]:
 
 
 def load_pack(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> PackModel:
-    """A shipped pack by name (``"leaf2011"``, ``"generic_prismatic"``) or a pack file path (YAML/JSON)."""
+    """A shipped pack by name (``"leaf2011"``, ``"generic_prismatic"``) or a pack file path (YAML/JSON).
+
+    Expanded packs are cached per (file, modification time, overrides): a benchmark's hundreds of trials share
+    one. Treat the returned model as read-only."""
+    p = Path(name_or_path)
+    if not p.suffix and str(name_or_path) in available_packs():
+        p = PACK_DIR / f"{name_or_path}.yaml"
+    if p.is_file():
+        key = (str(p.resolve()), p.stat().st_mtime_ns, json.dumps(overrides or {}, sort_keys=True, default=str))
+        if key not in _CACHE:
+            _CACHE[key] = _load_pack(name_or_path, overrides)
+        return _CACHE[key]
+    return _load_pack(name_or_path, overrides)
+
+
+_CACHE: dict[tuple[str, int, str], PackModel] = {}
+
+
+def _load_pack(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> PackModel:
     p = Path(name_or_path)
     if not p.suffix:
         if str(name_or_path) not in available_packs():

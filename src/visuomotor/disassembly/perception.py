@@ -14,7 +14,7 @@ camera and adds pixel noise, reporting nothing when a keypoint is behind the cam
 Occlusion is not modelled (a rendered detector is the perception issue's job).
 
 Keypoints: the six top corners of a hexagon head (fastener frame: origin at the head-top centre, z out of the
-hole, x at a corner) and the four corners of a component's top face (component frame :meth:`Component.pMo`).
+hole, x at a corner) and the four corners of a component's top face (in the face's frame, at z = 0).
 """
 
 from __future__ import annotations
@@ -47,12 +47,13 @@ class PoseEstimate:
 @dataclass
 class Observation:
     """Keypoints of an item seen by a camera: ``pixels`` (N, 2) and the matching ``model_points`` (N, 3) in the
-    item's frame."""
+    keypoints' planar frame ``k``, whose pose in the item frame is ``oMk``."""
 
     pixels: FloatArray
     model_points: FloatArray
     camera: str
     t: float
+    oMk: FloatArray
 
 
 class Perception(ABC):
@@ -77,14 +78,22 @@ def true_pose(cell: Any, item_id: str) -> FloatArray:
         return cell.body_pose(item_id)
     if item_id in pack.fasteners:
         return cell.wMp() @ pack.fasteners[item_id].pMf()
-    return cell.wMp() @ pack.components[item_id].pMo()
+    c = pack.components[item_id]
+    if c.parent in dynamic:  # a part travelling with a moving parent (a module's cover, the module on a fixture)
+        parent = pack.components[c.parent]
+        return cell.body_pose(c.parent) @ inverse(parent.pMo()) @ c.pMo()
+    return cell.wMp() @ c.pMo()
 
 
-def keypoints(cell: Any, item_id: str) -> FloatArray:
+def keypoints(cell: Any, item_id: str, wMo: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
+    """``(P_k, oMk)``: an item's keypoints in their planar frame ``k`` and that frame's pose in the item frame. For
+    a component the top face is chosen with the item oriented as ``wMo`` (a skill passes its estimate; default:
+    the true pose)."""
     pack = cell.pack
     if item_id in pack.fasteners:
         return fastener_keypoints(pack.fasteners[item_id])
-    return component_keypoints(pack.components[item_id])
+    R = (true_pose(cell, item_id) if wMo is None else wMo)[:3, :3]
+    return component_keypoints(pack.components[item_id], R)
 
 
 @dataclass
@@ -150,9 +159,9 @@ class SimulatedPerception(Perception):
 
     def observe(self, cell: Any, item_id: str, camera: str) -> Observation | None:
         cam = camera_model(cell, camera)
-        P = keypoints(cell, item_id)
-        cMo = inverse(cell.camera_pose(camera)) @ true_pose(cell, item_id)
-        uv, Z = cam.project(cMo, P)
+        P, oMk = keypoints(cell, item_id)
+        cMk = inverse(cell.camera_pose(camera)) @ true_pose(cell, item_id) @ oMk
+        uv, Z = cam.project(cMk, P)
         if np.any(Z < 0.02) or not cam.inside(uv):
             return None
         std = self.pixel_std
@@ -160,4 +169,4 @@ class SimulatedPerception(Perception):
             std = cell.setup.arm(camera[:-4]).camera.pixel_noise if camera.endswith("/eye") else 0.5
         if std > 0:
             uv = uv + self.rng.normal(0.0, std, uv.shape)
-        return Observation(uv, P, camera, cell.t)
+        return Observation(uv, P, camera, cell.t, oMk)

@@ -62,13 +62,42 @@ def judge(cell: Any, outcome: Outcome) -> Verdict:
             details["classification_correct"] = outcome.measurements["true_decision"] == bin_id
         return Verdict(inside, None if inside else "dropped_outside_bin", details)
     if skill == "cut":
-        dev = outcome.measurements.get("true_max_deviation_m")
-        cov = outcome.measurements.get("true_coverage")
-        tol = outcome.measurements.get("tolerance_m", 0.0025)
-        if dev is None or cov is None:
-            return Verdict(False, "cut_incomplete", {})
-        if cov < 0.98:
-            return Verdict(False, "cut_incomplete", {"coverage": cov, "max_deviation_m": dev})
-        ok = dev <= tol
-        return Verdict(ok, None if ok else "path_deviation", {"coverage": cov, "max_deviation_m": dev})
+        return _judge_cut(cell, outcome)
     raise ValueError(f"no referee for skill {skill!r}")
+
+
+def _judge_cut(cell: Any, outcome: Outcome) -> Verdict:
+    """The blade's logged contacts (cutter runtime, ground truth) against the true path: the cut is what the blade
+    pressed at least the cutting force on, in the frame of the part it touched; coverage in 1 mm bins."""
+    from visuomotor.disassembly.skills.cut import coverage, path_deviation
+    from visuomotor.spatial import inverse
+
+    path_o = outcome.measurements.get("cut_path_o")
+    arm = cell.arms.get(outcome.arm) if outcome.arm else None
+    if path_o is None or arm is None or not hasattr(arm.tool, "log"):
+        return Verdict(False, "cut_incomplete", {"note": "no cut was started"})
+    c = cell.pack.components[outcome.target]
+    body = c.id if c.id in cell.info.active_components else c.parent
+    import mujoco
+
+    b_id = mujoco.mj_name2id(cell.model, mujoco.mjtObj.mjOBJ_BODY, body)
+    # the path in the body's frame: body frame = its component frame (pMo of the body's component)
+    bMo = inverse(cell.pack.components[body].pMo()) @ c.pMo()
+    P = np.asarray(path_o, dtype=float)
+    p0, p1 = (bMo[:3, :3] @ P.T).T + bMo[:3, 3]
+    spec = arm.tool.spec
+    pts = np.array([q for (_, b, q, fn) in arm.tool.log if b == b_id and fn >= spec.cutting_force_n])
+    other = sum(1 for (_, b, _, fn) in arm.tool.log if b != b_id and fn >= spec.cutting_force_n)
+    L = float(np.linalg.norm(p1 - p0))
+    if pts.size == 0:
+        return Verdict(False, "cut_incomplete", {"coverage": 0.0, "cuts_on_other_parts": other})
+    s, d = path_deviation(pts, p0, p1)
+    cov = coverage(s, L, 0.001)
+    dev = float(d.max())
+    tol = spec.tolerance_m
+    details = {"coverage": cov, "max_deviation_m": dev, "tolerance_m": tol, "samples": int(pts.shape[0]),
+               "cuts_on_other_parts": other}
+    if cov < 0.98:
+        return Verdict(False, "cut_incomplete", details)
+    ok = dev <= tol and other == 0
+    return Verdict(ok, None if ok else "path_deviation", details)

@@ -21,13 +21,20 @@ body's appears, moving on with the carrier's velocity.
 
 * gripper — two fingers on coupled slide joints, one motor whose force is the grasp force ``F`` (the sum of the
   jaw forces) and friction pads;
-* suction — one body per cup with its own adhesion actuator of gain ``η Δp π d²/4`` (a cup only holds what it
-  touches; geom ``margin``/``gap`` let the adhesion act across the seal's few millimetres);
+* suction — cups on the tool; a part the cups are sealed on is held by a weld ``vacuum`` that the runtime breaks
+  as soon as its constraint force exceeds the holding force ``η Δp π d²/4`` summed over the sealed cups (MuJoCo's
+  adhesion actuator acts through margin contacts, which in MuJoCo 4 push the part away before it is touched);
 * nutrunner — a spindle on a hinge about −z (a positive spindle angle turns a facing fastener in its loosening
   sense) with a speed-controlled motor; the socket mouth collides with fastener heads;
   a *seat* geom inside the socket (collision channel 16) takes over once the socket has dropped onto a head; the
   equalities ``spin`` (socket ↔ fastener hinge) and ``seat`` (socket ↔ head centre) couple them while engaged;
-* cutter — a rigid tip.
+* cutter — the blade's tip, a capsule whose contact is soft (``solref`` 20 ms) and nearly frictionless (its
+  friction wins by ``priority``: a spinning disc drags little); a point contact on a stiff face otherwise
+  chatters between contact and no contact from one step to the next, and the force loop sees the chatter.
+
+Compliant elements are soft where the real ones are: the suction cups (rubber bellows, 30 ms), the seated socket
+(its clearance and the tool housing, 20 ms); the gripper fingers close at ``closing_speed_m_s`` (the finger
+damping), not at the speed a bare force motor would reach.
 
 Flat-on-flat contacts between convex shapes (a socket mouth on a head) need several contact points to sit still,
 hence MuJoCo's ``multiccd``. Contacts are stiffer than MuJoCo's default (``solref`` time constant 5 ms instead of 20 ms): a 6 g bolt dropped
@@ -138,15 +145,21 @@ def _mesh_name(f: Fastener) -> str:
     return f"hex_{f.kind}_{f.thread}"
 
 
-def _fastener_geoms(f: Fastener, kind: str, T: FloatArray | None, prefix: str, massless: bool = False) -> list[str]:
+def _fastener_geoms(f: Fastener, kind: str, T: FloatArray | None, prefix: str, massless: bool = False,
+                    fixed: bool = False) -> list[str]:
     """Head (hex mesh) and shank (cylinder) geoms of a fastener; ``T`` maps the fastener frame into the body
     frame the geoms are written in (default: the fastener frame itself). ``massless`` for a fastener drawn on a
-    moving part whose mass already includes it."""
+    moving part whose mass already includes it. ``fixed``: a fastener no skill acts on in this scene — one geom,
+    the hexagon mesh, for collision and drawing (its shank is hidden in the part anyway); a third of the geoms,
+    which is what the renderer's time goes to."""
     pMf = np.eye(4) if T is None else T
     R, t = pMf[:3, :3], pMf[:3, 3]
     k = 0.0 if massless else 1.0
     out = []
-    if f.threaded:
+    if f.threaded and fixed:
+        out.append(f'<geom name="{prefix}:head" type="mesh" mesh="{_mesh_name(f)}" pos="{_pos(t)}" quat="{_quat(R)}" '
+                   f'rgba="{FASTENER_COLOR}" {_c(kind)} mass="{k * f.mass_kg:.6g}" friction="0.6"/>')
+    elif f.threaded:
         # collision: a box over the hexagon's flats (flat-on-flat box contacts give MuJoCo several contact points, so
         # a socket sits on the head without chattering); visual: the hexagon mesh
         h, af = f.head_height_m, f.across_flats_m
@@ -197,13 +210,13 @@ def _tool_xml(arm: ArmSpec) -> tuple[str, str, str, FloatArray, float]:
         w = spec.max_opening_m / 2
         body = (f'<geom type="box" size="0.03 0.045 {h / 2:.5g}" pos="0 0 {h / 2:.5g}" rgba="0.25 0.25 0.3 1" '
                 f'{_c("tool")} mass="{0.8 * mass:.5g}"/>')
-        for side, sgn in (("l", 1), ("r", -1)):
-            body += (f'<body name="{a}/finger_{side}" pos="{sgn * w:.5g} 0 {h + fl / 2:.5g}">'
+        for side, sgn in (("l", 1), ("r", -1)):  # pads' inner faces at ±max_opening/2 when open
+            body += (f'<body name="{a}/finger_{side}" pos="{sgn * (w + 0.005):.5g} 0 {h + fl / 2:.5g}">'
                      f'<joint name="{a}/finger_{side}" type="slide" axis="{-sgn} 0 0" range="0 {w:.5g}" '
-                     f'damping="20" armature="0.05"/>'
-                     f'<geom name="{a}/pad_{side}" type="box" size="0.005 0.011 {fl / 2:.5g}" rgba="0.2 0.2 0.2 1" '
-                     f'{_c("tool")} mass="{0.1 * mass:.5g}" friction="{spec.finger_friction:.3g} 0.01 0.001" '
-                     f'condim="4"/></body>')
+                     f'damping="{spec.grasp_force_n / (2 * spec.closing_speed_m_s):.5g}" armature="0.05"/>'
+                     f'<geom name="{a}/pad_{side}" type="box" size="0.005 0.008 {fl / 2:.5g}" rgba="0.2 0.2 0.2 1" '
+                     f'{_c("tool")} mass="{0.1 * mass:.5g}" friction="{spec.finger_friction:.3g} 0.03 0.003" '
+                     f'condim="6"/></body>')
         acts = (f'<motor name="{a}/grip" joint="{a}/finger_l" ctrlrange="{-spec.grasp_force_n:.5g} '
                 f'{spec.grasp_force_n:.5g}" ctrllimited="true" gear="1"/>')
         eq = f'<joint name="{a}/finger_sync" joint1="{a}/finger_l" joint2="{a}/finger_r" polycoef="0 1 0 0 0"/>'
@@ -222,16 +235,13 @@ def _tool_xml(arm: ArmSpec) -> tuple[str, str, str, FloatArray, float]:
                     for i in range(k) for j in range(k)]
             offs = grid[:n]
         r = spec.cup_diameter_m / 2
-        gain = spec.holding_force_n() / n
         plate = max(max(abs(x), abs(y)) for x, y in offs) + r + 0.005
         body += (f'<geom type="box" size="{plate:.5g} {plate:.5g} 0.004" pos="0 0 {L - 0.015:.5g}" '
                  f'rgba="0.3 0.3 0.35 1" {_c("tool")} mass="{0.05 * mass:.5g}"/>')
         for i, (x, y) in enumerate(offs):
-            body += (f'<body name="{a}/cup{i}" pos="{x:.5g} {y:.5g} {L - 0.005:.5g}">'
-                     f'<geom name="{a}/cup{i}" type="cylinder" size="{r:.5g} 0.005" rgba="0.1 0.1 0.1 1" '
-                     f'{_c("tool")} mass="{0.1 * mass / n:.5g}" margin="0.004" gap="0.004" friction="1.2 0.02 0.001" '
-                     f'condim="4"/></body>')
-            acts += f'<adhesion name="{a}/suck{i}" body="{a}/cup{i}" ctrlrange="0 1" gain="{gain:.6g}"/>'
+            body += (f'<geom name="{a}/cup{i}" type="cylinder" size="{r:.5g} 0.005" pos="{x:.5g} {y:.5g} '
+                     f'{L - 0.005:.5g}" rgba="0.1 0.1 0.1 1" {_c("tool")} mass="{0.1 * mass / n:.5g}" '
+                     'friction="1.2 0.02 0.001" condim="4" solref="0.03 1"/>')  # rubber bellows: soft contact
         return ft + tcp + cam + body, acts, "", fMt, mass
     if isinstance(spec, NutrunnerSpec):
         hb = L - 0.03
@@ -256,7 +266,8 @@ def _tool_xml(arm: ArmSpec) -> tuple[str, str, str, FloatArray, float]:
         body = (f'<geom type="cylinder" size="0.03 {(L - 0.04) / 2:.5g}" pos="0 0 {(L - 0.04) / 2:.5g}" '
                 f'rgba="0.3 0.5 0.3 1" {_c("tool")} mass="{0.8 * mass:.5g}"/>'
                 f'<geom name="{a}/blade" type="capsule" fromto="0 0 {L - 0.04:.5g} 0 0 {L - 0.003:.5g}" size="0.003" '
-                f'rgba="0.85 0.85 0.9 1" {_c("tool")} mass="{0.2 * mass:.5g}" friction="0.3"/>')
+                f'rgba="0.85 0.85 0.9 1" {_c("tool")} mass="{0.2 * mass:.5g}" friction="0.2 0.005 0.0001" '
+                'priority="1" solref="0.02 1"/>')  # a spinning disc drags little: its friction wins (priority)
         return ft + tcp + cam + body, "", "", fMt, mass
     raise TypeError(f"unsupported tool {type(spec).__name__}")
 
@@ -308,7 +319,7 @@ def build_scene(pack: PackModel, setup: SetupSpec, state: CellState | None = Non
             continue  # it is fastened to a moving part: drawn on it below
         if f.threaded:
             meshes[_mesh_name(f)] = _mesh_xml(f)
-        static += _fastener_geoms(f, "env", f.pMf(), f.id)
+        static += _fastener_geoms(f, "env", f.pMf(), f.id, fixed=True)
     # ---- pack: dynamic components ---------------------------------------------------------------------------
     for cid in act_comp:
         c = pack.components[cid]
@@ -324,9 +335,13 @@ def build_scene(pack: PackModel, setup: SetupSpec, state: CellState | None = Non
                 continue
             if f.threaded:
                 meshes[_mesh_name(f)] = _mesh_xml(f)
-            geoms += _fastener_geoms(f, "part", oMp @ f.pMf(), f_id, massless=True)
+            geoms += _fastener_geoms(f, "part", oMp @ f.pMf(), f_id, massless=True, fixed=True)
         dynamic.append(f'<body name="{cid}" pos="{_pos(wMo[:3, 3])}" quat="{_quat(wMo[:3, :3])}">'
                        f'<freejoint name="{cid}:free"/>{"".join(geoms)}</body>')
+        for arm in setup.arms:  # what the vacuum holds, while it holds (the runtime checks the holding force)
+            if isinstance(arm.tool_spec(), SuctionSpec):
+                equality.append(f'<weld name="{cid}:vacuum:{arm.id}" body1="{arm.id}/flange" body2="{cid}" '
+                                'active="false" solref="0.004 1"/>')
         if cid not in state.relocated:  # held in place while fastened or glued; the runtime activates it
             equality.append(f'<weld name="{cid}:held" body1="{cid}" body2="pack" active="false" '
                             'solref="0.004 1"/>')
@@ -364,10 +379,12 @@ def build_scene(pack: PackModel, setup: SetupSpec, state: CellState | None = Non
                 equality += [
                     f'<joint name="{fid}:spin:{a}" joint1="{fid}:turn" joint2="{a}/spindle" polycoef="0 1 0 0 0" '
                     'active="false" solref="0.004 1"/>',
+                    # the seated socket on the head: compliant (the socket's clearance, the tool housing), so a
+                    # socket that drops over the head while moving stops without an impulse spike
                     f'<connect name="{fid}:seat:{a}" body1="{a}/flange" body2="{fid}:carrier" anchor="0 0 0" '
-                    'active="false" solref="0.004 1"/>',
+                    'active="false" solref="0.02 1"/>',
                     f'<connect name="{fid}:seat2:{a}" body1="{a}/flange" body2="{fid}:carrier" anchor="0 0 0" '
-                    'active="false" solref="0.004 1"/>',
+                    'active="false" solref="0.02 1"/>',
                     f'<weld name="{fid}:magnet:{a}" body1="{a}/spindle" body2="{fid}" active="false" '
                     'solref="0.004 1"/>',
                 ]
@@ -376,6 +393,15 @@ def build_scene(pack: PackModel, setup: SetupSpec, state: CellState | None = Non
     px, py, pz = setup.platform_size_m
     furniture.append(f'<geom name="platform" type="box" size="{px / 2:.4g} {py / 2:.4g} {pz / 2:.4g}" '
                      f'pos="{_pos(wMp[:3, 3] - np.array([0, 0, pz / 2]))}" rgba="0.3 0.32 0.35 1" {_c("env")}/>')
+    for arm in setup.arms:  # a pedestal under every base that stands above the floor or the platform
+        pb = arm.base.matrix()[:3, 3]
+        on_platform = abs(pb[0] - wMp[0, 3]) <= px / 2 and abs(pb[1] - wMp[1, 3]) <= py / 2
+        bottom = wMp[2, 3] if on_platform else 0.0
+        h = pb[2] - 0.002 - bottom
+        if h > 0.01:
+            furniture.append(f'<geom name="pedestal:{arm.id}" type="cylinder" size="0.11 {h / 2:.4g}" '
+                             f'pos="{pb[0]:.4g} {pb[1]:.4g} {bottom + h / 2:.4g}" rgba="0.25 0.25 0.28 1" '
+                             f'{_c("env")}/>')
     sensors: list[str] = []
     bins = []
     for b in setup.bins:
@@ -472,15 +498,28 @@ def _mesh_xml(f: Fastener) -> str:
     return f'<mesh name="{_mesh_name(f)}" vertex="{" ".join(f"{v:.6g}" for v in V.ravel())}"/>'
 
 
-def component_keypoints(c: Component) -> FloatArray:
-    """Model points the eye-in-hand camera tracks on a component: the corners of its top face, in the component
-    frame (:meth:`Component.pMo`)."""
-    P = c.top_face_corners()
-    oMp = np.linalg.inv(c.pMo())
-    return P @ oMp[:3, :3].T + oMp[:3, 3]
+def component_keypoints(c: Component, wRo: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
+    """Model points the eye-in-hand camera tracks on a component: the four corners of its top face, in the
+    top face's own frame ``k`` (origin at the face centre, z = the face's outward normal, so the points are planar
+    at z = 0 as pose estimation wants them), and the pose ``oMk`` of that frame in the component frame
+    (:meth:`Component.pMo`). "Top" is the face whose normal points most upwards with the component oriented as
+    ``wRo`` (its rotation in the cell; default: as it sits in the pack)."""
+    b = c.boxes[0]
+    R = b.R if wRo is None else np.asarray(wRo)  # component-frame axes = first box's axes
+    kz = int(np.argmax(np.abs(R[2])))  # box axis closest to vertical
+    sgn = 1.0 if R[2, kz] > 0 else -1.0
+    i, j = [a for a in range(3) if a != kz]
+    oMk = np.eye(4)
+    x, y, z = np.eye(3)[i], np.eye(3)[j], sgn * np.eye(3)[kz]
+    if np.dot(np.cross(x, y), z) < 0:
+        y = -y
+    oMk[:3, :3] = np.column_stack([x, y, z])
+    oMk[:3, 3] = 0.5 * b.size[kz] * z
+    hi, hj = 0.5 * b.size[i], 0.5 * b.size[j]
+    P = np.array([[-hi, -hj, 0.0], [hi, -hj, 0.0], [hi, hj, 0.0], [-hi, hj, 0.0]])
+    return P, oMk
 
 
-def fastener_keypoints(f: Fastener) -> FloatArray:
-    """The six top corners of a hexagon head in the fastener frame (:meth:`Fastener.pMf`)."""
-    return hex_corners_top(f.across_flats_m)
-
+def fastener_keypoints(f: Fastener) -> tuple[FloatArray, FloatArray]:
+    """The six top corners of a hexagon head in the fastener frame (:meth:`Fastener.pMf`, already planar)."""
+    return hex_corners_top(f.across_flats_m), np.eye(4)

@@ -144,6 +144,7 @@ class SetupSpec(_Strict):
     description: str = ""
     pack_pose: PoseSpec
     platform_size_m: list[float] = Field(default_factory=lambda: [1.7, 1.3, 0.2], min_length=3, max_length=3)
+    safe_height_m: float = Field(0.9, gt=0, le=5)  # parts are carried at least this high between places
     arms: list[ArmSpec] = Field(min_length=1)
     bins: list[BinSpec] = Field(min_length=1)
     test_bed: FixtureSpec | None = None

@@ -57,6 +57,7 @@ class ParallelGripperSpec(_Spec):
     max_opening_m: float = Field(0.08, gt=0.005, le=0.5)
     finger_length_m: float = Field(0.045, gt=0.005, le=0.3)
     finger_friction: float = Field(0.8, gt=0, le=2)
+    closing_speed_m_s: float = Field(0.05, gt=0, le=1.0)  # free finger speed (each), set by the finger damping
     mass_kg: float = Field(0.7, ge=0, le=20)
     length_m: float = Field(0.11, gt=0.01, le=0.5)  # flange to fingertip centre (TCP)
 
@@ -133,6 +134,7 @@ class CutterSpec(_Spec):
     force_band_n: tuple[float, float] = (4.0, 8.0)
     tolerance_m: float = Field(0.0025, gt=0, le=0.05)  # a cut within ± this of the path succeeds
     speed_m_s: float = Field(0.02, gt=0, le=0.5)
+    cutting_force_n: float = Field(2.0, gt=0, le=100)  # the blade cuts where it presses at least this hard
     mass_kg: float = Field(0.9, ge=0, le=20)
     length_m: float = Field(0.36017 - 0.126, gt=0.01, le=0.6)  # iiwa media flange to cutter tip (thesis TCP)
 
@@ -141,6 +143,9 @@ class CutterSpec(_Spec):
         lo, hi = self.force_band_n
         if not 0 <= lo < hi <= 100:
             raise ValueError(f"force_band_n must be 0 <= low < high <= 100 N, got {self.force_band_n}")
+        if self.cutting_force_n >= lo:
+            raise ValueError(f"cutting_force_n must be below the force band's low end {lo} N, "
+                             f"got {self.cutting_force_n}")
         return self
 
 

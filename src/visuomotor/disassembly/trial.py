@@ -19,6 +19,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -31,7 +32,7 @@ from visuomotor.disassembly.pack import PackModel, load_pack
 from visuomotor.disassembly.perception import SimulatedPerception
 from visuomotor.disassembly.referee import Verdict, judge
 from visuomotor.disassembly.scene import CellState
-from visuomotor.disassembly.setups import PoseSpec, SetupSpec, load_setup
+from visuomotor.disassembly.setups import PoseSpec, SetupSpec, available_setups, load_setup
 from visuomotor.disassembly.skills import SKILLS
 
 #: the set-up each skill runs in unless told otherwise
@@ -78,7 +79,7 @@ class TrialResult:
         s.update({
             "verdict_success": self.verdict.success, "verdict_reason": self.verdict.reason,
             "verdict": self.verdict.details, "faults": self.faults.as_dict(), "seed": self.config.seed,
-            "setup": self.config.setup, "pack": self.config.pack, "physics_real_time_factor": self.real_time_factor,
+            "setup": self.config.setup or DEFAULT_SETUP.get(self.config.skill), "pack": self.config.pack, "physics_real_time_factor": self.real_time_factor,
             "render_ms_per_frame": self.render_ms, "build_s": self.build_s,
             "silent_failure": bool(self.outcome.success and not self.verdict.success),
         })
@@ -88,18 +89,36 @@ class TrialResult:
 # ------------------------------------------------------------------------------------------------------------
 # targets and initial states
 # ------------------------------------------------------------------------------------------------------------
-def target_pool(pack: PackModel, skill: str) -> list[str]:
-    """The benchmark's targets of a skill, in a fixed order (the first one is the default target)."""
-    if skill == "unbolt":
-        return [f"front_lh.bb{k:02d}.b0{j}" for k in (3, 5, 7, 9) for j in (1, 2)] + [
-            "front_lh.frame.n02", "front_lh.frame.n03"]
-    if skill == "remove_part":
-        return ["front_lh.bus_bar_cover", "front_lh.bb04", "front_lh.bb06", "front_rh.bus_bar_cover"]
-    if skill == "sort":
-        return [m.id for m in pack.modules() if m.stack == "front_lh"][:6]
-    if skill == "cut":
-        return [f"{m}.cover" for m in [x.id for x in pack.modules() if x.stack == "rear"][-4:]]
-    raise SkillError(f"unknown skill {skill!r}; valid skills: {', '.join(sorted(SKILLS))}")
+def target_pool(pack: PackModel, skill: str, fault: str | None = None) -> list[str]:
+    """The benchmark's targets of a skill, in a fixed order (the first one is the default target): the pack
+    description's ``benchmark_targets`` for the skill; with ``fault``, only those the fault can act on
+    (:func:`fault_applies`: a leaking cup needs a part taken by suction)."""
+    if skill not in SKILLS:
+        raise SkillError(f"unknown skill {skill!r}; valid skills: {', '.join(sorted(SKILLS))}")
+    pool = list((pack.benchmark_targets or {}).get(skill, []))
+    if not pool:
+        raise SkillError(f"pack {pack.name} names no benchmark targets for {skill!r} (benchmark_targets.{skill}); "
+                         "give --target")
+    if fault is not None:
+        pool = [t for t in pool if fault_applies(pack, skill, fault, t)]
+        if not pool:
+            raise SkillError(f"no benchmark target of {skill!r} in pack {pack.name} that {fault!r} acts on")
+    return pool
+
+
+def fault_applies(pack: PackModel, skill: str, fault: str, target: str) -> bool:
+    """Whether ``fault`` can act on ``skill`` at ``target``: it must be one the skill can meet
+    (:data:`~visuomotor.disassembly.faults.APPLICABLE`), and a fault of one grasp kind needs a target taken that way
+    (``suction_leak``: by suction — a module for ``sort``; ``grasp_loss``: by the gripper)."""
+    if fault not in APPLICABLE.get(skill, ()):
+        return False
+    if skill == "remove_part" and target in pack.components:
+        grasp = pack.components[target].grasp
+        if fault == "suction_leak":
+            return grasp == "suction"
+        if fault == "grasp_loss":
+            return grasp == "gripper"
+    return True
 
 
 def _jittered(T: np.ndarray, rng: np.random.Generator, pos_m: float, yaw_deg: float) -> np.ndarray:
@@ -111,17 +130,28 @@ def _jittered(T: np.ndarray, rng: np.random.Generator, pos_m: float, yaw_deg: fl
     return out
 
 
-def _lying_on(pack: PackModel, cid: str, wMfix: np.ndarray) -> np.ndarray:
+def _lying_on(pack: PackModel, cid: str, wMfix: np.ndarray, face_up: str | None = None) -> np.ndarray:
     """Pose of a component lying on a fixture's top face, its largest face down (the component frame is the first
-    box's, whose smallest dimension becomes vertical)."""
+    box's, whose smallest dimension becomes vertical); with ``face_up`` (a child component, e.g. the module's
+    cover) the side that child is on faces up."""
     c = pack.components[cid]
     b = c.boxes[0]
     k = int(np.argmin(b.size))
-    R = np.eye(3)
-    if k == 0:
-        R = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
-    elif k == 1:
-        R = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    up_o = np.eye(3)[k]
+    if face_up is not None:
+        child = pack.components[face_up]
+        d = (np.linalg.inv(c.pMo()) @ np.append(child.boxes[0].center, 1.0))[:3]
+        if d[k] < 0:
+            up_o = -up_o
+    # the rotation taking the component's axis `up_o` to the world vertical (about the axis ⟂ to both)
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(up_o, z)
+    if np.linalg.norm(axis) < 1e-9:
+        R = np.eye(3) if up_o @ z > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        from visuomotor.spatial import rotation_from_thetau
+
+        R = rotation_from_thetau(axis / np.linalg.norm(axis) * math.acos(float(np.clip(up_o @ z, -1, 1))))
     T = np.eye(4)
     T[:3, :3] = wMfix[:3, :3] @ R
     T[:3, 3] = wMfix[:3, 3] + np.array([0.0, 0.0, 0.5 * b.size[k] + 0.0005])
@@ -142,7 +172,7 @@ def initial_state(pack: PackModel, setup: SetupSpec, skill: str, target: str, rn
             raise SkillError(f"set-up {setup.name} has no {FIXTURE[skill]!r} fixture for {skill}")
         state.removed |= set(pack.prerequisites(part))
         wMfix = _jittered(fixture.pose.matrix(), rng, cfg.fixture_jitter_m, cfg.fixture_jitter_deg)
-        state.relocated[part] = _lying_on(pack, part, wMfix)
+        state.relocated[part] = _lying_on(pack, part, wMfix, face_up=target if part != target else None)
         active = [part]
     return state, active
 
@@ -192,12 +222,18 @@ def resolve(cfg: TrialConfig) -> tuple[PackModel, SetupSpec, str]:
         if name not in FAULTS:
             raise SkillError(f"unknown fault {name!r}; valid faults: {', '.join(FAULTS)}")
     pack = load_pack(cfg.pack, cfg.pack_params)
-    setup = load_setup(cfg.setup or DEFAULT_SETUP[cfg.skill])
+    setup_name = cfg.setup or DEFAULT_SETUP.get(cfg.skill)
+    if setup_name is None:
+        raise SkillError(f"skill {cfg.skill!r} has no default set-up; name one (valid: "
+                         f"{', '.join(available_setups())})")
+    setup = load_setup(setup_name)
     target = cfg.target or target_pool(pack, cfg.skill)[0]
     try:
         pack.get(target)
     except KeyError as exc:
         raise SkillError(str(exc.args[0])) from None
+    # the skill's own check of the target's kind, before any simulation is built (it needs only the pack)
+    SKILLS.make(cfg.skill, cfg.skill_config).check_target(SimpleNamespace(pack=pack), target)
     return pack, setup, target
 
 
@@ -216,12 +252,15 @@ def run_trial(cfg: TrialConfig) -> TrialResult:
     build_s = time.perf_counter() - t0
     faults = sample_faults({k: v for k, v in cfg.faults.items() if k in APPLICABLE.get(cfg.skill, ())}, rng)
     inject(cell, faults, cfg.skill, target)
+    from visuomotor.disassembly.electrical import module_states
+
+    cell.module_states = module_states(pack, cfg.seed)
     perception = SimulatedPerception(np.random.default_rng(cfg.seed + 1), faults)
     recorder = _Video(cell, cfg) if cfg.video else None
     outcome = skill.run(cell, target, perception, faults, seed=cfg.seed)
     verdict = judge(cell, outcome)
     res = TrialResult(cfg, outcome, verdict, faults, build_s=build_s,
-                      real_time_factor=cell.t / max(cell.wall_time, 1e-9))
+                      real_time_factor=cell.real_time_factor())
     if recorder is not None:
         recorder.close()
         res.frames, res.render_ms = recorder.frames, recorder.mean_ms()

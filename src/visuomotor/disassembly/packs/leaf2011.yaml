@@ -28,6 +28,8 @@ parameters:
   upper_case_sealant_n: 0.0      # gasket adhesion on lifting (0: a clean gasket)
   stack_bolt_thread_engaged_m: 0.016
   end_plate_mass_kg: 1.9
+  stack_bracket_m: 0.065         # how far the front stacks' mounting brackets stand out (uncertain; a socket
+                                 # needs ~50 mm of clearance from the end plate)
 cell_types:
   aesc_32ah:
     size_m: [0.290, 0.216, "${cell_thickness_m}"]
@@ -66,7 +68,7 @@ stacks:
       thickness_m: 0.012
       mass_kg: "${end_plate_mass_kg}"
       bolts: {thread: M8, engaged_length_m: "${stack_bolt_thread_engaged_m}"}
-    mounting: {kind: nut, thread: M8, engaged_length_m: 0.012, count: 4}
+    mounting: {kind: nut, thread: M8, engaged_length_m: 0.012, count: 4, bracket_m: "${stack_bracket_m}"}
     bus_bars: {bolts: {thread: M6, engaged_length_m: 0.008, tightening_torque_nm: 5.5}}
     bus_bar_cover: {thickness_m: 0.004, material: plastic, fastener: clip}
     frame_blocked_by: [heater_lh, front_stack_bus_bar, battery_member_pipe]
@@ -80,7 +82,7 @@ stacks:
       thickness_m: 0.012
       mass_kg: "${end_plate_mass_kg}"
       bolts: {thread: M8, engaged_length_m: "${stack_bolt_thread_engaged_m}"}
-    mounting: {kind: nut, thread: M8, engaged_length_m: 0.012, count: 4}
+    mounting: {kind: nut, thread: M8, engaged_length_m: 0.012, count: 4, bracket_m: "${stack_bracket_m}"}
     bus_bars: {bolts: {thread: M6, engaged_length_m: 0.008, tightening_torque_nm: 5.5}}
     bus_bar_cover: {thickness_m: 0.004, material: plastic, fastener: clip}
     frame_blocked_by: [heater_rh, front_stack_bus_bar, battery_member_pipe]
@@ -174,8 +176,8 @@ components:
     name: front stack connecting bus bar
     material: copper
     parent: lower_case
-    boxes: [{size_m: [0.03, 0.26, 0.004], pos_m: [0.10, 0.0, 0.242]}]
-    fasteners: [{kind: nut, thread: M8, axis: "+z", positions_m: [[0.10, 0.115, 0.244], [0.10, -0.115, 0.244]]}]
+    boxes: [{size_m: [0.03, 0.26, 0.004], pos_m: [0.085, 0.0, 0.242]}]
+    fasteners: [{kind: nut, thread: M8, axis: "+z", positions_m: [[0.085, 0.115, 0.244], [0.085, -0.115, 0.244]]}]
   - id: battery_member_pipe
     type: member
     name: battery member pipe (cross member)
@@ -200,3 +202,10 @@ components:
     parent: lower_case
     boxes: [{size_m: [0.36, 0.08, 0.03], pos_m: [0.33, -0.495, 0.020]}]
     fasteners: [{kind: nut, thread: M6, axis: "+z", positions_m: [[0.18, -0.495, 0.035], [0.48, -0.495, 0.035]]}]
+# The benchmark's targets of each skill, in a fixed order (the first one is the skill's default target).
+benchmark_targets:
+  unbolt: [front_lh.bb03.b01, front_lh.bb03.b02, front_lh.bb05.b01, front_lh.bb05.b02, front_lh.bb07.b01,
+           front_lh.bb07.b02, front_lh.bb09.b01, front_lh.bb09.b02, front_lh.frame.n03, front_lh.frame.n04]
+  remove_part: [front_rh.bus_bar_cover, front_lh.bb02, front_lh.bb04, front_lh.bb06]
+  sort: [front_lh.m01, front_lh.m02, front_lh.m03, front_lh.m04, front_lh.m05, front_lh.m06]
+  cut: [rear.m21.cover, rear.m22.cover, rear.m23.cover, rear.m24.cover]

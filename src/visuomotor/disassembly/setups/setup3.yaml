@@ -22,9 +22,10 @@ arms:
     q_home: [0.003, -0.154, 0.331, -1.333, 0.054, 1.188, 1.921]
   - id: iiwa_cutter
     robot: iiwa
-    base: {pos_m: [1.45, 0.55, 0.0], rpy_deg: [0, 0, 180]}
+    base: {pos_m: [1.7, 0.55, 0.45], rpy_deg: [0, 0, 180]}   # on a 0.45 m pedestal behind the cutting fixture
     tool: cutter
-    q_home: [0.0, -0.3, 0.0, -1.6, 0.0, 1.2, 0.0]
+    camera: {pos_m: [0.07, 0.0, -0.12], look_at_m: [0.0, 0.0, 0.25], up_m: [1, 0, 0]}
+    q_home: [0.0, 0.57, 0.0, -1.368, 0.0, 1.204, 0.0]   # TCP 0.3 m over the fixture, pointing down
 bins:
   - {id: fasteners, category: recycle, pose: {pos_m: [0.62, 1.05, 0.0]}, size_m: [0.3, 0.3, 0.3]}
   - {id: waste, category: waste, pose: {pos_m: [0.0, 1.05, 0.0]}, size_m: [0.3, 0.3, 0.3]}

@@ -35,6 +35,16 @@ class SkillFailure(Exception):
         self.message = message
 
 
+#: guard results that stop a motion for a contact: the wrist force, or a collision of an arm link
+CONTACT_STOPS = ("force_limit", "collision")
+
+
+def guard_failure(guard: str | None, message: str) -> SkillFailure:
+    """The failure a tripped guard means: its own reason where it names one (``force_limit``, ``collision``,
+    ``grasp_lost``), ``force_limit`` otherwise."""
+    return SkillFailure(guard if guard in REASONS else "force_limit", message)
+
+
 class SkillConfig(BaseModel):
     """Settings every skill has."""
 
@@ -94,6 +104,8 @@ class Skill(ABC):
     name: ClassVar[str]
     tool_kind: ClassVar[str | tuple[str, ...]]
     Config: ClassVar[type[SkillConfig]] = SkillConfig
+    #: component types the skill acts on (``None``: the skill checks its targets itself)
+    target_types: ClassVar[tuple[str, ...] | None] = None
 
     def __init__(self, config: SkillConfig | dict[str, Any] | None = None) -> None:
         if config is None:
@@ -104,7 +116,16 @@ class Skill(ABC):
 
     # ------------------------------------------------------------------------------------------------ hooks
     def check_target(self, cell: Any, target: str) -> None:
-        """Raise :class:`SkillError` for a target this skill cannot act on (wrong kind of item)."""
+        """Raise :class:`SkillError` for a target this skill cannot act on (wrong kind of item); by default a
+        component whose type is one of :attr:`target_types`."""
+        if self.target_types is None:
+            return
+        comps = cell.pack.components
+        if target not in comps or comps[target].type not in self.target_types:
+            what = f"a {comps[target].type}" if target in comps else "not a component"
+            examples = [c.id for c in comps.values() if c.type in self.target_types][:3]
+            raise SkillError(f"{self.name} needs a {' / '.join(self.target_types)}; {target!r} is {what}"
+                             + (f" (e.g. {', '.join(examples)})" if examples else ""))
 
     def tool_for(self, cell: Any, target: str) -> str | tuple[str, ...]:
         return self.tool_kind

@@ -6,8 +6,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from visuomotor.disassembly.motion import ik_tcp, move_joints, move_linear
-from visuomotor.disassembly.skills.base import Context, SkillFailure
+from visuomotor.disassembly.motion import ik_tcp, move_joints, move_linear, nearest_turn
+from visuomotor.disassembly.skills.base import Context, SkillFailure, guard_failure
 
 #: TCP pointing straight down (tool z = −world z)
 DOWN = np.diag([1.0, -1.0, -1.0])
@@ -22,57 +22,84 @@ def over_pose(p: np.ndarray, height: float, yaw: float = 0.0) -> np.ndarray:
     return T
 
 
-def transit(ctx: Context, wMt_goal: np.ndarray, guard: Any, clearance_m: float = 0.25, min_z: float = 0.7) -> None:
-    """Go to ``wMt_goal`` without sweeping through the pack: a joint move to a via pose straight above the goal
-    (at least ``clearance_m`` higher and ``min_z`` m above the floor, same orientation), then a straight line
-    down. Raises ``unreachable`` / ``force_limit``."""
+def transit(ctx: Context, wMt_goal: np.ndarray, guard: Any, clearance_m: float = 0.25, min_z: float | None = None,
+            speed: float = 0.25) -> None:
+    """Go to ``wMt_goal`` without sweeping through the pack or the fixtures: straight up to the set-up's carrying
+    height (``safe_height_m``), a joint move to the pose above the goal at that height (the IK solution nearest to
+    the current configuration, so the arm keeps its elbow), straight down to the goal. Raises ``unreachable`` /
+    ``force_limit``."""
     cell, arm = ctx.cell, ctx.arm
-    q = None
-    for z in (max(wMt_goal[2, 3] + clearance_m, min_z), wMt_goal[2, 3] + clearance_m,
-              wMt_goal[2, 3] + 0.6 * clearance_m, wMt_goal[2, 3] + 0.3 * clearance_m):
-        via = wMt_goal.copy()
-        via[2, 3] = z
-        q = ik_tcp(arm, via, ctx.rng)
-        if q is not None:
-            break
-    if q is None:
-        raise SkillFailure("unreachable", "no IK solution within the joint limits for a via pose above the target")
-    q_goal = ik_tcp(arm, wMt_goal, ctx.rng)
-    if q_goal is None:
+    safe = cell.setup.safe_height_m if min_z is None else min_z
+    if ik_tcp(arm, wMt_goal, ctx.rng) is None:
         raise SkillFailure("unreachable", "no IK solution within the joint limits for the pose at the target")
+    via = None
+    for z in (max(wMt_goal[2, 3] + clearance_m, safe), wMt_goal[2, 3] + clearance_m, wMt_goal[2, 3] + 0.6 * clearance_m,
+              wMt_goal[2, 3] + 0.3 * clearance_m, wMt_goal[2, 3] + 0.04):
+        cand = wMt_goal.copy()
+        cand[2, 3] = z
+        if ik_tcp(arm, cand, ctx.rng) is not None:
+            via = cand
+            break
+    if via is None:
+        raise SkillFailure("unreachable", "no IK solution within the joint limits for a via pose above the target")
+    up = arm.mj.wMt()
+    up[2, 3] = max(up[2, 3], via[2, 3])
+    r = move_linear(cell, arm.id, up, speed=speed, ang_speed=0.8, guard=guard)
+    if not r and r.reason == "guard":
+        raise guard_failure(r.guard, f"{r.guard} while rising to the carrying height")
+    # across at the carrying height in joint space (a straight TCP line may pass over the arm's own base, a
+    # singularity); then straight down
+    q = ik_tcp(arm, via, ctx.rng)
+    if q is None:
+        raise SkillFailure("unreachable", "no IK solution for the via pose from here")
     r = move_joints(cell, arm.id, q, guard=guard)
     if not r:
-        raise SkillFailure("force_limit", f"{r.guard} during the transit")
-    r = move_linear(cell, arm.id, wMt_goal, speed=0.12, guard=guard)
+        raise guard_failure(r.guard, f"{r.guard} during the transit")
+    r = move_linear(cell, arm.id, wMt_goal, speed=speed, ang_speed=0.8, guard=guard)
     if not r and r.reason == "guard":
-        raise SkillFailure("force_limit", f"{r.guard} while descending to the target")
+        raise guard_failure(r.guard, f"{r.guard} while descending to the target")
 
 
 def place_in_bin(ctx: Context, category: str, release: Callable[[], Any], mass_kg: float, guard: Any,
                  hold_clearance_m: float = 0.12) -> str:
-    """Move over the nearest reachable bin of ``category``, call ``release()``, let the part settle and check
-    that the bin's load cell gained at least 60 % of ``mass_kg``; returns the bin id. Raises
-    :class:`SkillFailure` (``unreachable``, ``grasp_lost`` on the way, ``dropped_outside_bin``)."""
+    """Carry the part to the nearest reachable bin of ``category`` — straight up to the set-up's carrying height,
+    across at that height (joint move), down to ``hold_clearance_m`` over the rim — call ``release()``, let it
+    settle and check that the bin's load cell gained at least 60 % of ``mass_kg``; returns the bin id. Raises
+    :class:`SkillFailure` (``unreachable``, ``grasp_lost`` or ``force_limit`` on the way, ``dropped_outside_bin``)."""
     cell, arm = ctx.cell, ctx.arm
     bins = cell.setup.bins_of(category)
     if not bins:
         raise SkillFailure("unreachable", f"set-up {cell.setup.name} has no {category} bin")
     base = arm.mj.robot.base[:3, 3]
     bins = sorted(bins, key=lambda b: float(np.linalg.norm(np.array(b.pose.pos_m[:2]) - base[:2])))
+    safe = cell.setup.safe_height_m
+    here = arm.mj.wMt()
+    yaw = float(np.arctan2(here[1, 0], here[0, 0]))
     for b in bins:
         T = b.pose.matrix()
-        q = ik_tcp(arm, over_pose(T[:3, 3], b.size_m[2] + hold_clearance_m), ctx.rng)
-        if q is None:
+        for a in (yaw, yaw + np.pi, yaw + 0.5 * np.pi, yaw - 0.5 * np.pi):  # the part may land turned in the bin
+            drop = over_pose(T[:3, 3], b.size_m[2] + hold_clearance_m, a)
+            high = over_pose(T[:3, 3], max(safe - T[2, 3], b.size_m[2] + hold_clearance_m), a)
+            if ik_tcp(arm, drop, ctx.rng) is not None and ik_tcp(arm, high, ctx.rng) is not None:
+                break
+        else:
             continue
         m0 = cell.scale(b.id)
         lift = arm.mj.wMt()
-        if lift[2, 3] < 0.75:  # straight up out of the pack first
-            lift[2, 3] = 0.75
-            move_linear(cell, arm.id, lift, speed=0.12, guard=guard)
-        r = move_joints(cell, arm.id, q, guard=guard)
+        if lift[2, 3] < safe:
+            lift[2, 3] = safe
+            r = move_linear(cell, arm.id, lift, speed=0.15, guard=guard)
+            if not r and r.reason == "guard":
+                raise _transport_failure(r, b.id)
+        q_high = ik_tcp(arm, high, ctx.rng)
+        if q_high is None:
+            continue
+        r = move_joints(cell, arm.id, q_high, guard=guard)
         if not r:
-            raise SkillFailure("grasp_lost" if r.guard == "grasp_lost" else "force_limit",
-                               f"{r.guard} on the way to the {b.id} bin")
+            raise _transport_failure(r, b.id)
+        r = move_linear(cell, arm.id, drop, speed=0.25, ang_speed=0.8, guard=guard)
+        if not r and r.reason == "guard":
+            raise _transport_failure(r, b.id)
         release()
         cell.settle(1.2)
         gained = cell.scale(b.id) - m0
@@ -84,6 +111,24 @@ def place_in_bin(ctx: Context, category: str, release: Callable[[], Any], mass_k
     raise SkillFailure("unreachable", f"no {category} bin within reach of {arm.id}")
 
 
+def _transport_failure(r: Any, bin_id: str) -> SkillFailure:
+    return guard_failure(r.guard, f"{r.guard} on the way to the {bin_id} bin")
+
+
 def go_home(ctx: Context, guard: Any = None) -> None:
+    """Back to the home configuration: up to the carrying height, across to the home TCP pose, then a short joint
+    move onto the home joint angles."""
+    cell, arm = ctx.cell, ctx.arm
     with ctx.phase("home"):
-        move_joints(ctx.cell, ctx.arm.id, ctx.arm.mj.robot.q_home, guard=guard)
+        robot = arm.mj.robot
+        home = robot.fk(robot.q_home) @ arm.mj.fMt
+        up = arm.mj.wMt()
+        up[2, 3] = max(up[2, 3], min(cell.setup.safe_height_m, home[2, 3]))
+        # straight up first where the arm reaches that pose inside its joint margins (a Cartesian line does not
+        # look at the joint limits on its way); otherwise the joint move alone
+        if float(np.linalg.norm(up[:3, 3] - arm.mj.wMt()[:3, 3])) > 0.01 and ik_tcp(arm, up, ctx.rng) is not None:
+            move_linear(cell, arm.id, up, speed=0.25, ang_speed=0.8, guard=guard)
+        # the home angles a whole turn nearer where the range allows (a UR joint spans ±2π): never the long way
+        span = robot.q_max - robot.q_min
+        q_home = nearest_turn(robot.q_home, arm.mj.q, robot.q_min + 0.02 * span, robot.q_max - 0.02 * span)
+        move_joints(cell, arm.id, q_home, guard=guard)

@@ -64,13 +64,14 @@ def _symmetry(n: int) -> int:
 def visual_align(ctx: Any, item: str, oMt_goal: FloatArray, tMc_believed: FloatArray, *, method: str = "hdvs",
                  max_time: float = 8.0, tol: float = 2e-5, latency_frames: int = 1, max_linear: float = 0.08,
                  max_angular: float = 0.5, hold_frames: int = 3, gain: tuple[float, float, float] = (1.5, 0.4, 30.0),
-                 pose_filter: float = 0.3) -> ServoResult:
+                 pose_filter: float = 0.3, wMo_hint: FloatArray | None = None) -> ServoResult:
     """Servo ``ctx.arm``'s eye-in-hand camera until the TCP reaches ``oMt_goal`` in ``item``'s frame (see the
     module docstring). Raises nothing: the caller decides what a non-converged result means."""
     cell, arm = ctx.cell, ctx.arm
     cam = arm.camera
     model = camera_model(cell, cam)
-    P = keypoints(cell, item)
+    P, oMk = keypoints(cell, item, wMo_hint)
+    kMo = inverse(oMk)
     n = P.shape[0]
     order = _symmetry(n)
     rot = 2 * math.pi / order
@@ -78,8 +79,8 @@ def visual_align(ctx: Any, item: str, oMt_goal: FloatArray, tMc_believed: FloatA
     for k in range(order):
         c, s = math.cos(k * rot), math.sin(k * rot)
         Rz = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-        oMc = Rz @ oMt_goal @ tMc_believed
-        cdMo = inverse(oMc)
+        kMc = Rz @ kMo @ oMt_goal @ tMc_believed  # the symmetry turns about the keypoints' normal
+        cdMo = inverse(kMc)
         Pc = P @ cdMo[:3, :3].T + cdMo[:3, 3]
         goals.append((cdMo, Pc[:, :2] / Pc[:, 2:3], Pc[:, 2]))
     servo = Servo(make_law(method), AdaptiveGain(*gain), "inf_of_Lpinv_e", None,

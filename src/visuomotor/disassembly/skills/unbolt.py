@@ -40,7 +40,15 @@ from visuomotor.disassembly.motion import (
 )
 from visuomotor.disassembly.cell import SEAT_DEPTH
 from visuomotor.disassembly.outcome import SkillError
-from visuomotor.disassembly.skills.base import Context, Skill, SkillConfig, SkillFailure, register
+from visuomotor.disassembly.skills.base import (
+    CONTACT_STOPS,
+    Context,
+    Skill,
+    SkillConfig,
+    SkillFailure,
+    guard_failure,
+    register,
+)
 from visuomotor.disassembly.skills.common import go_home, place_in_bin, transit
 from visuomotor.disassembly.skills.servoing import visual_align
 
@@ -97,7 +105,7 @@ class Unbolt(Skill):
             transit(ctx, tool_pose_facing(est.wMo, cfg.pre_approach_m), guard)
             r = move_linear(cell, arm.id, tool_pose_facing(est.wMo, cfg.standoff_m), guard=guard)
             if not r and r.reason == "guard":
-                raise SkillFailure("force_limit", "wrist force while approaching")
+                raise guard_failure(r.guard, f"{r.guard} while approaching")
         with ctx.phase("align"):
             if cfg.visual_servoing:
                 oMt_goal = tool_pose_facing(np.eye(4), cfg.standoff_m)
@@ -139,8 +147,8 @@ class Unbolt(Skill):
             r = move_linear(cell, arm.id, near, speed=4 * cfg.approach_speed_m_s, guard=any_guard(touched, guard))
             if r.ok:
                 r = guarded_move(cell, arm.id, z, 0.012, cfg.approach_speed_m_s, any_guard(touched, guard))
-            if r.guard == "force_limit":
-                raise SkillFailure("force_limit", "wrist force during the approach")
+            if r.guard in CONTACT_STOPS:
+                raise guard_failure(r.guard, f"{r.guard} during the approach")
             if r.ok and tool.target is None:
                 raise SkillFailure("contact_not_found", f"no contact within {1000 * cfg.standoff_m + 6:.0f} mm")
             contact = arm.mj.wMt()
@@ -173,7 +181,7 @@ class Unbolt(Skill):
                                           0.0, 3 * press))
                     why = guard(cell)
                     if why:
-                        raise SkillFailure("force_limit", "wrist force during the search")
+                        raise guard_failure(why, f"{why} during the search")
                     theta += cfg.search_speed_m_s * 5 * cell.dt / max(r_s, 0.5 * cfg.search_pitch_m)
                 ctx.recovered("spiral_search")
                 ctx.measure(search_time_s=cell.t - t_start, search_radius_m=b * theta)
