@@ -1,6 +1,7 @@
 """Command-line interface: ``visuomotor servo`` (one run), ``bench servo`` (the ch. 2 suite), ``lolimot``,
 ``calibrate``, the chapter-3 RL commands ``train vs``, ``evaluate vs`` and ``sweep vs``, and the disassembly cell:
-``cell`` (one skill trial) and ``bench cell``."""
+``cell`` (one skill trial), ``bench cell``, ``disassemble`` (a whole pack, thesis Table 5.1) and
+``bench disassembly``."""
 
 from __future__ import annotations
 
@@ -677,6 +678,186 @@ def _cmd_bench_cell(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---- whole-pack disassembly -----------------------------------------------------------------------------------
+def _split_list(items: list[str] | None) -> list[str]:
+    """Repeatable options that also take comma lists: ``--stack a --stack b,c`` → ``[a, b, c]``."""
+    return [x.strip() for item in items or [] for x in item.split(",") if x.strip()]
+
+
+def _pack_params(items: list[str] | None) -> tuple[dict[str, float], str | None]:
+    params: dict[str, float] = {}
+    for item in items or []:
+        name, eq, value = item.partition("=")
+        if not eq or not name.strip():
+            return {}, f"--param takes NAME=NUMBER, got {item!r}"
+        try:
+            params[f"parameters.{name.strip()}"] = float(value)
+        except ValueError:
+            return {}, f"--param takes NAME=NUMBER, got {item!r}"
+    return params, None
+
+
+def _one_line(exc: Exception) -> str:
+    from pydantic import ValidationError
+
+    if isinstance(exc, ValidationError):
+        return "invalid configuration: " + "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
+                                                     for e in exc.errors())
+    return " ".join(str(exc).split())
+
+
+def _disassemble_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    """Validate the ``disassemble`` arguments without planning: ``(DisassembleConfig, None)`` or ``(None, message)``
+    naming the valid choices."""
+    from pydantic import ValidationError
+
+    from visuomotor.disassembly.outcome import SkillError
+    from visuomotor.disassembly.pack import PackError, load_pack
+    from visuomotor.disassembly.setups import load_setup
+    from visuomotor.planning.operator import OPERATORS
+    from visuomotor.planning.plan import PlanError
+    from visuomotor.planning.run import DisassembleConfig, parse_fault_spec, resolve_setup, resolve_stacks
+
+    params, err = _pack_params(args.param)
+    if err is not None:
+        return None, err
+    try:
+        pack = load_pack(args.pack, params)
+        stacks = resolve_stacks(list(pack.stacks), _split_list(args.stack))  # the pack's ids: resume compares them
+        setup = resolve_setup(args.setup)
+        load_setup(setup)
+        if args.operator not in OPERATORS:
+            raise PlanError(f"unknown operator {args.operator!r}; valid operators: {', '.join(OPERATORS)}")
+        try:
+            faults = parse_fault_spec(args.faults)
+        except ValueError as exc:
+            if "could not convert" in str(exc):  # all:abc
+                raise ValueError(f"--faults: {exc}; give NAME[:P] or all:P with P in [0, 1]") from None
+            raise
+        cfg = DisassembleConfig(pack=args.pack, stacks=stacks, setup=setup, faults=faults,
+                                operator=args.operator, seed=args.seed, retries=args.retries, pack_params=params)
+    except (PlanError, PackError, SkillError, ValidationError, ValueError) as exc:
+        return None, _one_line(exc)
+    return cfg, None
+
+
+def _list_steps(cfg) -> int:  # type: ignore[no-untyped-def]
+    from visuomotor.disassembly.pack import load_pack
+    from visuomotor.planning.plan import build_plan
+    from visuomotor.planning.run import resolve_stacks
+
+    pack = load_pack(cfg.pack, cfg.pack_params)
+    plan = build_plan(pack, resolve_stacks(list(pack.stacks), cfg.stacks) or None, cfg.goal)
+    print(f"plan of {pack.name} (stacks {', '.join(plan.stacks)}; goal: {plan.goal}): "
+          f"{plan.graph.number_of_nodes()} tasks, {plan.graph.number_of_edges()} precedence edges")
+    print(f"{'step':>4}  {'level':<5} {'status':<16} {'tasks':>5}  name")
+    for s in plan.steps:
+        print(f"{s.step:>4}  {s.level:<5} {s.status:<16} {len(s.tasks):>5}  {s.name}")
+    counts, thesis, tasks = plan.counts(), plan.thesis_counts, plan.task_counts()
+    print("planned steps per level (thesis Table 5.1): "
+          + ", ".join(f"{lv} {counts[lv]} ({thesis.get(lv, '?')})" for lv in counts)
+          + "; tasks per level: " + ", ".join(f"{lv} {tasks[lv]}" for lv in tasks))
+    return 0
+
+
+def _plan_only(cfg, out: Path) -> int:  # type: ignore[no-untyped-def]
+    from visuomotor.io import write_json_atomic
+    from visuomotor.planning.run import plan_json, prepare
+
+    prep = prepare(cfg)
+    plan = prep["plan"]
+    write_json_atomic(out / "plan.json", plan_json(plan, prep))
+    m, s1 = prep["schedule"].makespan_s, prep["single"].makespan_s
+    ex = sorted(set(prep["assign"].values()))
+    sym, cmp = prep["symbolic"], prep["comparison"]
+    print(f"plan of {plan.pack} (stacks {', '.join(plan.stacks)}): {plan.graph.number_of_nodes()} tasks on "
+          f"{', '.join(ex)}")
+    print(f"planned makespan {m / 60:.1f} min vs single arm {s1 / 60:.1f} min (ratio "
+          f"{m / s1 if s1 > 0 else float('nan'):.2f}); planning time {prep['planning_s']:.3f} s (plan build "
+          f"{prep['build_s']:.3f} s)")
+    print(f"symbolic planner {sym.engine}: {sym.status} in {sym.solve_s:.2f} s; "
+          f"{'agrees' if cmp.agree else 'DISAGREES'} with the topological fallback")
+    print(f"wrote {out / 'plan.json'}")
+    return 0
+
+
+def _cmd_disassemble(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.disassembly.outcome import SkillError
+    from visuomotor.disassembly.pack import PackError
+    from visuomotor.planning.plan import PlanError
+
+    cfg, err = _disassemble_config(args)
+    if err is not None:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    bad = (PlanError, PackError, SkillError, ValidationError)
+    try:
+        if args.list_steps:
+            return _list_steps(cfg)
+        if args.plan_only:
+            return _plan_only(cfg, out)
+        from visuomotor.planning.run import disassemble
+
+        summary = disassemble(cfg, out, resume=args.resume, progress=lambda m: print(m, flush=True),
+                              report=not args.no_report)
+    except bad as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: finished tasks are in {out / 'state.json'}; rerun with --resume", file=sys.stderr)
+        return 130
+    s = summary
+
+    def num(key: str, spec: str, scale: float = 1.0, unit: str = "") -> str:
+        v = s.get(key)
+        return "—" if v is None else f"{float(v) / scale:{spec}}{unit}"
+
+    what = "completed" if s["completed"] else f"NOT completed ({s['status']}" + (
+        f"; {s['aborted']})" if s.get("aborted") else ")")
+    print(f"{what}: {s['steps_done']}/{s['steps_total']} tasks ({s['steps_auto']} automatic, {s['steps_teleop']} by "
+          f"the operator), automated share {num('automated_share', '.2f')}, {s['retries']} retries; makespan "
+          f"{num('makespan_s', '.1f', 60, ' min')} vs single arm {num('single_arm_makespan_s', '.1f', 60, ' min')} "
+          f"(ratio {num('makespan_ratio', '.2f')}); planning {num('planning_s', '.3f', unit=' s')}, {s['replans']} "
+          f"re-plans (max {num('replan_s_max', '.3f', unit=' s')})")
+    print(f"wrote {out / 'summary.json'}" + ("" if args.no_report else f", report: {out / 'report.html'}"))
+    return 0 if s["completed"] else 1
+
+
+def _cmd_bench_disassembly(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.bench.disassembly import run_disassembly_bench
+
+    try:
+        res = run_disassembly_bench(args.out, quick=args.quick, seeds=args.seeds, rates=args.rates, pack=args.pack,
+                                    stacks=_split_list(args.stack) if args.stack else None, setup=args.setup,
+                                    workers=args.workers, resume=args.resume,
+                                    progress=False if args.no_progress else None)
+    except (ValueError, ValidationError) as exc:  # PlanError, PackError: unknown pack, stack, set-up, rate
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: every run checkpoints in {Path(args.out) / 'runs'}; rerun with --resume",
+              file=sys.stderr)
+        return 130
+    for g in res["rates"]:
+        c, sh, mr = g["completed"], g["automated_share"], g["makespan_ratio"]
+        print(f"rate {g['rate']:<4g} runs {g['n']}: completed {100 * (c['rate'] or 0):.0f} %, automated share "
+              f"mean {sh['mean'] if sh['mean'] is not None else float('nan'):.3f}, takeovers after failure "
+              f"{g['takeovers_after_failure']}, retries {g['retries_total']}, makespan ratio mean "
+              f"{mr['mean'] if mr['mean'] is not None else float('nan'):.2f}")
+    judged = [t for t in res["targets"] if t["passed"] is not None]
+    for t in res["targets"]:
+        mark = {True: "PASS", False: "MISS", None: "n/a "}[t["passed"]]
+        print(f"{mark} {t['target']} [{t['scope']}]: {t['display']}")
+    print(f"targets met: {sum(bool(t['passed']) for t in judged)}/{len(judged)}; "
+          f"report: {Path(args.out) / 'report.html'} (and report.md, results.json)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="visuomotor", description="Vision-guided robot manipulation toolkit.")
     p.add_argument("--version", action="store_true", help="print the version and exit")
@@ -756,6 +937,55 @@ def build_parser() -> argparse.ArgumentParser:
     pbl.add_argument("--no-render", action="store_true", help="skip the render-speed trial (overview video)")
     pbl.add_argument("--no-progress", action="store_true", help="no progress bar (log lines instead)")
     pbl.set_defaults(func=_cmd_bench_cell)
+
+    pbd = bsub.add_parser("disassembly", help="whole-pack disassembly under fault rates (thesis Table 5.1)",
+                          description=(
+        "One 'visuomotor disassemble' run per fault rate (every fault at probability R per attempt) and seed, into "
+        "DIR/runs/<R>_s<seed>/ with its own report, in a process pool; every run checkpoints after each task, "
+        "--resume skips finished runs and resumes unfinished ones. Writes DIR/results.json, DIR/report.md and "
+        "DIR/report.html with the targets (completion, precedence, automated share at rate 0, multi- vs "
+        "single-arm makespan, planning and re-planning time) as PASS/MISS with the measured numbers."))
+    pbd.add_argument("--out", default="out/bench_disassembly", help="output folder (default: out/bench_disassembly)")
+    pbd.add_argument("--quick", action="store_true", help="pack mini_stack, rates 0 and 0.3, 1 seed (minutes)")
+    pbd.add_argument("--seeds", type=int, default=None, help="runs per fault rate (default 2, quick 1)")
+    pbd.add_argument("--rates", default=None, help="comma-separated fault probabilities (default 0,0.1,0.3; "
+                     "quick 0,0.3)")
+    pbd.add_argument("--pack", default=None, help="pack name or file (default leaf2011, quick mini_stack)")
+    pbd.add_argument("--stack", action="append", default=None, metavar="STACK",
+                     help="stack(s) in scope, repeatable or comma list (default front-left for leaf2011, else all)")
+    pbd.add_argument("--setup", default=None, help="cell set-up: 1, 3, setup1, setup3 or a file (default setup1)")
+    pbd.add_argument("--workers", type=int, default=1, help="runs in parallel (default 1)")
+    pbd.add_argument("--resume", action="store_true", help="skip finished runs, resume unfinished ones")
+    pbd.add_argument("--no-progress", action="store_true", help="no progress bar (log lines instead)")
+    pbd.set_defaults(func=_cmd_bench_disassembly)
+
+    pda = sub.add_parser("disassemble", help="plan and execute the disassembly of a pack (thesis Table 5.1)",
+                         description=(
+        "Expands thesis Table 5.1 onto the pack, allocates the tasks to the cell's arms and the operator, schedules "
+        "them and runs the behaviour tree in the simulated cell (retries, operator takeover, re-planning), "
+        "checkpointing after every task. Writes DIR/config.json, plan.json, state.json, log.jsonl, summary.json "
+        "and report.html/.md with figures. Exit code 0 if the pack was taken apart to sorted modules, 1 if not, 2 "
+        "on bad input (the message lists the valid names)."))
+    pda.add_argument("--pack", default="leaf2011", help="pack name or file (default leaf2011)")
+    pda.add_argument("--stack", action="append", default=None, metavar="STACK",
+                     help="stack(s) in scope, repeatable or comma list, e.g. front-left (default: every stack)")
+    pda.add_argument("--setup", default="setup1", help="cell set-up: 1, 3, setup1, setup3 or a file (default setup1)")
+    pda.add_argument("--faults", default=None,
+                     help="faults per attempt: 'all:0.1' (every fault) or e.g. 'seized_bolt:0.2,pose_error:0.1'")
+    pda.add_argument("--operator", default="simulated", help="simulated (default) or prompt (asks at the terminal)")
+    pda.add_argument("--seed", type=int, default=0, help="seeds the pack placement, faults and the operator")
+    pda.add_argument("--retries", type=int, default=2,
+                     help="automatic attempts before the operator takes over (default 2)")
+    pda.add_argument("--param", action="append", metavar="NAME=VALUE",
+                     help="override an uncertain pack parameter (repeatable), e.g. module_mass_kg=3.7")
+    pda.add_argument("--resume", action="store_true", help="continue the run in DIR from its last finished task")
+    pda.add_argument("--out", default="out/disassemble", help="output folder (default: out/disassemble)")
+    pda.add_argument("--list-steps", action="store_true",
+                     help="print the plan's steps (step, level, status, tasks) and exit without executing")
+    pda.add_argument("--plan-only", action="store_true",
+                     help="write DIR/plan.json, print the planned makespan and planning time, and exit")
+    pda.add_argument("--no-report", action="store_true", help="skip report.html/.md and the figures")
+    pda.set_defaults(func=_cmd_disassemble)
 
     pce = sub.add_parser("cell", help="run one disassembly skill in the simulated cell", description=(
         "One reproducible trial of a skill (unbolt, remove_part, sort, ...) on a pack in a cell set-up, with "

@@ -326,3 +326,43 @@ def write_gif(path: str | Path, frames: list[Any], fps: float) -> Path:
     images[0].save(tmp, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0, optimize=True)
     tmp.replace(p)
     return p
+
+
+# ------------------------------------------------------------------------------------------------------------
+# one task in a given pack state (what a planner executes)
+# ------------------------------------------------------------------------------------------------------------
+def jittered_setup(setup: SetupSpec, rng: np.random.Generator, pos_m: float = 0.004,
+                   yaw_deg: float = 0.5) -> SetupSpec:
+    """The set-up with its pack displaced as a delivered pack is (a few mm, a fraction of a degree)."""
+    wMp = _jittered(setup.wMp(), rng, pos_m, yaw_deg)
+    return setup.model_copy(update={"pack_pose": PoseSpec(pos_m=wMp[:3, 3].tolist(), rpy_deg=_rpy_deg(wMp[:3, :3]))})
+
+
+def staged_pose(pack: PackModel, setup: SetupSpec, cid: str, rng: np.random.Generator,
+                fixture: str = "staging", pos_m: float = 0.015, yaw_deg: float = 8.0) -> np.ndarray:
+    """Where a part laid on one of the set-up's fixtures by hand lies (its largest face down, a seeded offset)."""
+    spec = setup.fixtures.get(fixture)
+    if spec is None:
+        raise SkillError(f"set-up {setup.name} has no {fixture!r} fixture")
+    return _lying_on(pack, cid, _jittered(spec.pose.matrix(), rng, pos_m, yaw_deg))
+
+
+def run_task(pack: PackModel, setup: SetupSpec, state: CellState, skill_name: str, target: str, seed: int,
+             faults: ActiveFaults | None = None, module_states: dict[str, Any] | None = None,
+             arm_id: str | None = None, skill_config: dict[str, Any] | None = None) -> tuple[Outcome, Verdict, Cell]:
+    """Run one skill on ``target`` in the cell built from ``state`` (nothing else is removed or moved): the
+    planner's executor. ``setup`` carries the pack pose of the whole run; faults go into the world."""
+    faults = faults or ActiveFaults()
+    skill = SKILLS.make(skill_name, skill_config or {})
+    part = target
+    cell = Cell(pack, setup, state, [part], seed=seed, force_limit_n=skill.config.force_limit_n)
+    inject(cell, faults, skill_name, target)
+    if module_states is not None:
+        cell.module_states = module_states
+    else:
+        from visuomotor.disassembly.electrical import module_states as _ms
+
+        cell.module_states = _ms(pack, seed)
+    perception = SimulatedPerception(np.random.default_rng(seed + 1), faults)
+    outcome = skill.run(cell, target, perception, faults, seed=seed, arm_id=arm_id)
+    return outcome, judge(cell, outcome), cell

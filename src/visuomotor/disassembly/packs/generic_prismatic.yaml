@@ -121,6 +121,11 @@ components:
       - {size_m: [1.30, 0.004, 0.045], pos_m: [0, 0.498, 0.0275]}
       - {size_m: [1.30, 0.004, 0.045], pos_m: [0, -0.498, 0.0275]}
       - {size_m: [0.006, 0.94, 0.03], pos_m: [-0.10, 0, 0.02]}     # cross rib between the stacks and the rear bay
+      # rim flange the lid is bolted down on, 75 mm wide outside the walls (socket and wrist clear the lid's skirt)
+      - {size_m: [0.075, 1.15, 0.005], pos_m: [0.6877, 0, 0.0475]}
+      - {size_m: [0.075, 1.15, 0.005], pos_m: [-0.6877, 0, 0.0475]}
+      - {size_m: [1.30, 0.075, 0.005], pos_m: [0, 0.5377, 0.0475]}
+      - {size_m: [1.30, 0.075, 0.005], pos_m: [0, -0.5377, 0.0475]}
   - id: upper_case
     type: upper_case
     name: aluminium lid (upper case)
@@ -135,8 +140,13 @@ components:
       - {size_m: [1.30, 0.0015, 0.19], pos_m: [0, -0.5002, 0.145]}
       - {size_m: [0.0015, 1.00, 0.19], pos_m: [0.6502, 0, 0.145]}
       - {size_m: [0.0015, 1.00, 0.19], pos_m: [-0.6502, 0, 0.145]}
+      - {size_m: [0.075, 1.15, 0.0015], pos_m: [0.6877, 0, 0.05075]}   # its flange, on the lower case's
+      - {size_m: [0.075, 1.15, 0.0015], pos_m: [-0.6877, 0, 0.05075]}
+      - {size_m: [1.30, 0.075, 0.0015], pos_m: [0, 0.5377, 0.05075]}
+      - {size_m: [1.30, 0.075, 0.0015], pos_m: [0, -0.5377, 0.05075]}
     fasteners:
-      - {kind: bolt, thread: M6, axis: "+z", perimeter: {center_m: [0, 0, 0.05], size_m: [1.28, 0.98], per_side: [6, 4]}}
+      # around the flange, 60 mm outside the skirt
+      - {kind: bolt, thread: M6, axis: "+z", perimeter: {center_m: [0, 0, 0.0515], size_m: [1.4204, 1.1204], per_side: [6, 4]}}
       - kind: bolt
         thread: M6
         axis: "+z"

@@ -110,6 +110,12 @@ components:
       - {size_m: [0.004, 1.188, 0.045], pos_m: [-0.7833, 0, 0.0275]}
       - {size_m: [1.5705, 0.004, 0.045], pos_m: [0, 0.592, 0.0275]}
       - {size_m: [1.5705, 0.004, 0.045], pos_m: [0, -0.592, 0.0275]}
+      # the rim flange the upper case is bolted down on (75 mm wide, outside the walls; its width is modelled so
+      # that a vertical socket and the wrist above it clear the upper case's skirt)
+      - {size_m: [0.075, 1.338, 0.005], pos_m: [0.8228, 0, 0.0475]}
+      - {size_m: [0.075, 1.338, 0.005], pos_m: [-0.8228, 0, 0.0475]}
+      - {size_m: [1.5705, 0.075, 0.005], pos_m: [0, 0.6315, 0.0475]}
+      - {size_m: [1.5705, 0.075, 0.005], pos_m: [0, -0.6315, 0.0475]}
   - id: upper_case
     type: upper_case
     name: battery pack upper case
@@ -126,8 +132,13 @@ components:
       - {size_m: [1.5705, 0.0012, 0.215], pos_m: [0, -0.594, 0.1575]}
       - {size_m: [0.0012, 1.188, 0.215], pos_m: [0.7853, 0, 0.1575]}
       - {size_m: [0.0012, 1.188, 0.855], pos_m: [-0.7853, 0, 0.4775]}
+      - {size_m: [0.075, 1.338, 0.0012], pos_m: [0.8228, 0, 0.0506]}    # its flange, on the lower case's
+      - {size_m: [0.075, 1.338, 0.0012], pos_m: [-0.8228, 0, 0.0506]}
+      - {size_m: [1.5705, 0.075, 0.0012], pos_m: [0, 0.6315, 0.0506]}
+      - {size_m: [1.5705, 0.075, 0.0012], pos_m: [0, -0.6315, 0.0506]}
     fasteners:
-      - {kind: bolt, thread: M6, axis: "+z", perimeter: {center_m: [0, 0, 0.05], size_m: [1.55, 1.17], per_side: [5, 3]}}
+      # around the flange, 60 mm outside the skirt (a socket tool's housing and the arm's wrist clear it)
+      - {kind: bolt, thread: M6, axis: "+z", perimeter: {center_m: [0, 0, 0.0512], size_m: [1.6906, 1.308], per_side: [5, 3]}}
       - kind: bolt
         thread: M6
         axis: "+z"

@@ -148,11 +148,20 @@ class Skill(ABC):
         return None
 
     def run(self, cell: Any, target: str, perception: Perception, faults: ActiveFaults | None = None,
-            seed: int = 0) -> Outcome:
-        """Execute the skill on ``target`` and return its outcome (never raises for a failed execution)."""
+            seed: int = 0, arm_id: str | None = None) -> Outcome:
+        """Execute the skill on ``target`` and return its outcome (never raises for a failed execution);
+        ``arm_id``: the arm a planner allocated (default: the first arm with the tool)."""
         self.check_target(cell, target)
         faults = faults or ActiveFaults()
-        arm = self.pick_arm(cell, target)
+        if arm_id is not None:
+            if arm_id not in cell.arms:
+                raise SkillError(f"set-up {cell.setup.name} has no arm {arm_id!r}; arms: {', '.join(cell.arms)}")
+            arm = cell.arms[arm_id]
+            kinds = self.tool_for(cell, target)
+            if arm.tool_kind not in ((kinds,) if isinstance(kinds, str) else kinds):
+                arm = None
+        else:
+            arm = self.pick_arm(cell, target)
         out = Outcome(skill=self.name, target=target, arm=None if arm is None else arm.id, success=False,
                       force_limit_n=self.config.force_limit_n)
         t0, wall0 = cell.t, time.perf_counter()
