@@ -30,13 +30,13 @@ import time
 import traceback
 from collections import Counter
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 import numpy as np
 
-from visuomotor.bench.stats import describe, wilson_interval
+from visuomotor.bench.pool import execute_pool
+from visuomotor.bench.stats import describe, rate_with_ci
 from visuomotor.io import _clean, write_json_atomic
 
 SCHEMA = "visuomotor.bench.cell/1"
@@ -192,10 +192,6 @@ def _first_camera(cfg: Any) -> str | None:
     return cams[0].id if cams else None
 
 
-def _worker_init() -> None:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-
-
 # ==================================================================================================================
 # checkpoint
 # ==================================================================================================================
@@ -246,28 +242,13 @@ class Checkpoint:
 def _execute(todo: list[Any], workers: int, fn: Callable[[Any], Any] | None = None) -> Iterator[Any]:
     """``fn`` (default :func:`run_one`) of each item of ``todo`` as they finish (in this process for one worker,
     else a spawn pool)."""
-    fn = fn or run_one
-    if workers <= 1 or len(todo) <= 1:
-        for item in todo:
-            yield fn(item)
-        return
-    pool = get_context("spawn").Pool(workers, initializer=_worker_init)
-    try:
-        yield from pool.imap_unordered(fn, todo, chunksize=1)
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
+    return execute_pool(todo, workers, fn or run_one)
 
 
 # ==================================================================================================================
 # aggregation (pure: records in, rows out)
 # ==================================================================================================================
-def _rate(k: int, n: int) -> dict[str, Any]:
-    lo, hi = wilson_interval(k, n)
-    return {"k": k, "n": n, "rate": k / n if n else None, "ci95": [lo, hi] if n else [None, None]}
+_rate = rate_with_ci
 
 
 def outcome_of(rec: dict[str, Any]) -> str:

@@ -32,7 +32,8 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from visuomotor.bench.stats import describe, wilson_interval
+from visuomotor.bench.pool import execute_pool
+from visuomotor.bench.stats import describe, rate_with_ci
 from visuomotor.io import _clean, write_json_atomic
 
 SCHEMA = "visuomotor.bench.disassembly/1"
@@ -168,34 +169,18 @@ def run_one(spec: RunSpec, runner: Callable[..., Any] | None = None) -> dict[str
     return rec
 
 
-def _worker_init() -> None:
-    os.environ.setdefault("MUJOCO_GL", "egl")
-
-
 def _execute(todo: list[RunSpec], workers: int, runner: Callable[..., Any] | None = None) -> Iterable[dict[str, Any]]:
-    if workers <= 1 or len(todo) <= 1 or runner is not None:
-        for spec in todo:
-            yield run_one(spec, runner)
-        return
-    from multiprocessing import get_context
-
-    pool = get_context("spawn").Pool(workers, initializer=_worker_init)
-    try:
-        yield from pool.imap_unordered(run_one, todo, chunksize=1)
-        pool.close()
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
+    """The runs as they finish: a spawn pool of ``workers`` (the cell benchmark's), in this process with a scripted
+    ``runner``."""
+    if runner is not None:
+        return (run_one(spec, runner) for spec in todo)
+    return execute_pool(todo, workers, run_one)
 
 
 # ==================================================================================================================
 # aggregation (pure: records in, rows out)
 # ==================================================================================================================
-def _rate(k: int, n: int) -> dict[str, Any]:
-    lo, hi = wilson_interval(k, n)
-    return {"k": k, "n": n, "rate": k / n if n else None, "ci95": [lo, hi] if n else [None, None]}
+_rate = rate_with_ci
 
 
 def _vals(sums: list[dict[str, Any]], key: str) -> list[float]:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -32,3 +32,9 @@ def describe(values: Iterable[float | None]) -> dict[str, float | None]:
         "max": float(np.max(arr)),
         "n": int(arr.size),
     }
+
+
+def rate_with_ci(k: int, n: int) -> dict[str, Any]:
+    """``k`` of ``n`` as a rate with its Wilson 95 % interval (``None`` for no trials)."""
+    lo, hi = wilson_interval(k, n)
+    return {"k": k, "n": n, "rate": k / n if n else None, "ci95": [lo, hi] if n else [None, None]}
