@@ -28,7 +28,7 @@ from visuomotor.disassembly.setups import load_setup
 from visuomotor.disassembly.trial import jittered_setup
 from visuomotor.io import write_json_atomic
 from visuomotor.planning import pddl
-from visuomotor.planning.allocation import OPERATOR, candidates
+from visuomotor.planning.allocation import OPERATOR, arm_infos, candidates
 from visuomotor.planning.executor import Execution, SceneState, execute
 from visuomotor.planning.operator import OPERATORS, Operator
 from visuomotor.planning.plan import Plan, PlanError, build_plan
@@ -111,6 +111,14 @@ def prepare(cfg: DisassembleConfig) -> dict[str, Any]:
     plan = build_plan(pack, resolve_stacks(list(pack.stacks), cfg.stacks) or None, cfg.goal,
                       load_templates(cfg.templates))
     build_s = time.perf_counter() - t0
+    from visuomotor.disassembly.scene import arm_chain
+
+    # set-up preparation, not planning: the kinematics kernels' compilation (once per machine) and the arms'
+    # sampled workspaces (once per set-up and process)
+    for arm in setup.arms:
+        chain = arm_chain(arm)
+        chain.fk(chain.q_home)
+    arm_infos(setup)
     t0 = time.perf_counter()
     cand = candidates(plan, pack, setup)
     plan.validate(pack, cand)
