@@ -1,13 +1,13 @@
 r"""Symbolic (re-)planning: the remaining tasks as a PDDL problem, solved offline by Fast Downward.
 
-The model (through unified-planning):
+The model (through unified-planning), grounded on the remaining tasks — a lifted version with quantified
+preconditions over all tasks took twice as long to translate for the same answer:
 
-- types ``Task`` and ``Agent`` (the arms and the operator); fluents ``done(t)``, ``pred(p, t)`` (static
-  precedence), ``capable(a, t)`` (an arm can do a task: tool, reach, what failures have taught);
-- ``robot_do(a, t)``: ``capable(a, t) ∧ ¬done(t) ∧ ∀p (¬pred(p, t) ∨ done(p))`` → ``done(t)``, cost 1;
-- ``operator_do(t)``: ``manual(t) ∧ ¬done(t) ∧ ∀p (¬pred(p, t) ∨ done(p))`` → ``done(t)``, cost
-  ``OPERATOR_COST``; ``manual(t)`` holds where no arm is capable (an M task, no tool, out of reach, or what a
-  failure has ruled out) — automatic first is the executor's rule, the planner keeps to it;
+- one fluent ``done_i`` per task;
+- ``robot_do_i_a`` for each arm ``a`` capable of task ``i`` (tool, reach, and what failures have taught):
+  ``¬done_i ∧ done_p`` for every predecessor ``p`` → ``done_i``, cost 1;
+- ``operator_do_i`` only where no arm is capable (an M task, no tool, out of reach, or ruled out by a failure) —
+  automatic first is the executor's rule and the planner keeps to it — cost ``OPERATOR_COST``;
 - goal: every task done; ``MinimizeActionCosts``.
 
 :func:`solve` runs the engine named ``fast-downward`` (the ``up-fast-downward`` wheel ships the translator and
@@ -88,65 +88,39 @@ def _name(s: str) -> str:
     return "x_" + re.sub(r"[^A-Za-z0-9_]", "_", s)
 
 
-def problem(plan: Plan, capable: dict[str, list[str]], done: set[str] | None = None) -> tuple[Any, dict[str, str],
-                                                                                                dict[str, str]]:
-    """The unified-planning problem of the remaining tasks; returns (problem, object → task, object → agent)."""
-    from unified_planning.shortcuts import (
-        BoolType,
-        Fluent,
-        Forall,
-        InstantaneousAction,
-        Int,
-        Not,
-        Object,
-        Or,
-        Problem,
-        UserType,
-        Variable,
-    )
+def problem(plan: Plan, capable: dict[str, list[str]], done: set[str] | None = None) -> tuple[Any, dict[str, tuple[str, str]]]:
+    """The unified-planning problem of the remaining tasks, grounded: one fluent ``done_i`` per task and one
+    action per (task, capable arm) plus an operator action where no arm is capable, each requiring the task's
+    predecessors done. Returns (problem, action name → (task, executor))."""
     from unified_planning.model.metrics import MinimizeActionCosts
+    from unified_planning.shortcuts import BoolType, Fluent, InstantaneousAction, Int, Not, Problem
 
     g = _remaining(plan, done or set())
-    Task, Agent = UserType("Task"), UserType("Agent")
-    done_f = Fluent("done", BoolType(), t=Task)
-    pred = Fluent("pred", BoolType(), p=Task, t=Task)
-    cap = Fluent("capable", BoolType(), a=Agent, t=Task)
-    manual = Fluent("manual", BoolType(), t=Task)
-    p = Variable("p", Task)
-    robot = InstantaneousAction("robot_do", a=Agent, t=Task)
-    a, t = robot.parameters
-    robot.add_precondition(cap(a, t))
-    robot.add_precondition(Not(done_f(t)))
-    robot.add_precondition(Forall(Or(Not(pred(p, t)), done_f(p)), p))
-    robot.add_effect(done_f(t), True)
-    oper = InstantaneousAction("operator_do", t=Task)
-    (t2,) = oper.parameters
-    oper.add_precondition(manual(t2))
-    oper.add_precondition(Not(done_f(t2)))
-    oper.add_precondition(Forall(Or(Not(pred(p, t2)), done_f(p)), p))
-    oper.add_effect(done_f(t2), True)
+    nodes = list(g.nodes)
     pb = Problem("disassembly")
-    for f in (done_f, pred, cap, manual):
+    done_f = {n: Fluent(f"done_{i}", BoolType()) for i, n in enumerate(nodes)}
+    for f in done_f.values():
         pb.add_fluent(f, default_initial_value=False)
-    pb.add_action(robot)
-    pb.add_action(oper)
-    tasks = {n: Object(_name(n), Task) for n in g.nodes}
-    arms = sorted({e for n in g.nodes for e in capable.get(n, []) if e != OPERATOR})
-    agents = {e: Object(_name(e), Agent) for e in arms}
-    pb.add_objects(list(tasks.values()) + list(agents.values()))
-    if not agents:  # the type needs an object
-        pb.add_object(Object("x_no_arm", Agent))
-    for u, v in g.edges:
-        pb.set_initial_value(pred(tasks[u], tasks[v]), True)
-    for n in g.nodes:
-        arms_n = [e for e in capable.get(n, []) if e != OPERATOR]
-        for e in arms_n:
-            pb.set_initial_value(cap(agents[e], tasks[n]), True)
-        if not arms_n:
-            pb.set_initial_value(manual(tasks[n]), True)
-        pb.add_goal(done_f(tasks[n]))
-    pb.add_quality_metric(MinimizeActionCosts({robot: Int(1), oper: Int(OPERATOR_COST)}))
-    return pb, {o.name: n for n, o in tasks.items()}, {o.name: e for e, o in agents.items()}
+    arms = sorted({e for n in nodes for e in capable.get(n, []) if e != OPERATOR})
+    costs: dict[Any, Any] = {}
+    names: dict[str, tuple[str, str]] = {}
+    for i, n in enumerate(nodes):
+        pre = [done_f[q]() for q in g.predecessors(n)]
+        execs = [e for e in capable.get(n, []) if e != OPERATOR] or [OPERATOR]
+        for e in execs:
+            name = f"operator_do_{i}" if e == OPERATOR else f"robot_do_{i}_{arms.index(e)}"
+            act = InstantaneousAction(name)
+            for x in pre:
+                act.add_precondition(x)
+            act.add_precondition(Not(done_f[n]()))
+            act.add_effect(done_f[n](), True)
+            pb.add_action(act)
+            costs[act] = Int(OPERATOR_COST if e == OPERATOR else 1)
+            names[name] = (n, e)
+        pb.add_goal(done_f[n]())
+    if costs:
+        pb.add_quality_metric(MinimizeActionCosts(costs))
+    return pb, names
 
 
 def solve(plan: Plan, capable: dict[str, list[str]], done: set[str] | None = None,
@@ -162,7 +136,7 @@ def solve(plan: Plan, capable: dict[str, list[str]], done: set[str] | None = Non
 
     t0 = time.perf_counter()
     up.shortcuts.get_environment().credits_stream = None
-    pb, obj_task, obj_agent = problem(plan, capable, done)
+    pb, names = problem(plan, capable, done)
     if not pb.goals:
         return SymbolicPlan(engine, [], {}, time.perf_counter() - t0)
     try:
@@ -178,11 +152,7 @@ def solve(plan: Plan, capable: dict[str, list[str]], done: set[str] | None = Non
         return fb
     order, ex = [], {}
     for ai in res.plan.actions:
-        args = [str(x) for x in ai.actual_parameters]
-        if ai.action.name == "robot_do":
-            n, e = obj_task[args[1]], obj_agent[args[0]]
-        else:
-            n, e = obj_task[args[0]], OPERATOR
+        n, e = names[ai.action.name]
         order.append(n)
         ex[n] = e
     return SymbolicPlan(engine, order, ex, time.perf_counter() - t0, cost=_cost(ex))
