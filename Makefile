@@ -1,14 +1,17 @@
 # Two commands do all set-up on a fresh machine:
-#   make demo  -> creates .venv, installs visuomotor, runs the chapter-2 servo benchmark, prints the report path
+#   make demo  -> creates .venv, installs visuomotor, takes the Leaf's front-left stack apart in the simulated cell
+#                 (visuomotor disassemble), prints the report path; `make bench-servo` runs the chapter-2 benchmark
 #   make test  -> creates .venv, installs visuomotor with test extras, runs the test suite
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-OUT ?= out/bench_servo
+OUT ?= out/disassemble
+DEMO_ARGS ?= --pack leaf2011 --stack front-left
+SERVO_OUT ?= out/bench_servo
 BENCH_ARGS ?=
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test venv clean
+.PHONY: demo bench-servo test venv clean
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +24,12 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/activate
 venv: $(VENV)/.installed
 
 demo: venv
-	$(BIN)/visuomotor bench servo --out $(OUT) $(BENCH_ARGS)
-	@echo "report: $(OUT)/report.html (and $(OUT)/report.md, $(OUT)/results.json)"
+	$(BIN)/visuomotor disassemble $(DEMO_ARGS) --out $(OUT)
+	@echo "report: $(OUT)/report.html (and $(OUT)/summary.json, $(OUT)/log.jsonl)"
+
+bench-servo: venv
+	$(BIN)/visuomotor bench servo --out $(SERVO_OUT) $(BENCH_ARGS)
+	@echo "report: $(SERVO_OUT)/report.html (and $(SERVO_OUT)/report.md, $(SERVO_OUT)/results.json)"
 
 test: venv
 	MPLBACKEND=Agg MUJOCO_GL=egl $(BIN)/python -m pytest -n 2 tests
