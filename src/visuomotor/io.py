@@ -57,3 +57,11 @@ def chmod_default(path: str | Path) -> None:
     mask = os.umask(0)
     os.umask(mask)
     os.chmod(path, 0o666 & ~mask)
+
+
+def machine_info() -> dict[str, Any]:
+    """What a results file records about the machine it was measured on."""
+    import platform
+
+    return {"python": platform.python_version(), "platform": platform.platform(), "cpu_count": os.cpu_count(),
+            "numpy": np.__version__}

@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import platform
 import sys
 import time
 import traceback
@@ -37,7 +36,7 @@ import numpy as np
 
 from visuomotor.bench.pool import execute_pool
 from visuomotor.bench.stats import describe, rate_with_ci
-from visuomotor.io import _clean, write_json_atomic
+from visuomotor.io import _clean, machine_info, write_json_atomic
 
 SCHEMA = "visuomotor.bench.cell/1"
 CHECKPOINT = "trials.jsonl"
@@ -521,8 +520,7 @@ def run_cell_bench(out: str | Path, quick: bool = False, seeds: int | None = Non
     results: dict[str, Any] = {
         "schema": SCHEMA,
         "config": config,
-        "machine": {"python": platform.python_version(), "platform": platform.platform(),
-                    "cpu_count": os.cpu_count(), "numpy": np.__version__},
+        "machine": machine_info(),
         "wall_time_s": time.perf_counter() - t0,  # this invocation (a resumed run reuses earlier trials)
         "trial_wall_time_s": float(sum(float(r.get("wall_s") or 0.0) for r in trials)),
         "groups": groups,

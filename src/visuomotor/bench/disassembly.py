@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import sys
 import time
 import traceback
@@ -34,7 +33,7 @@ import numpy as np
 
 from visuomotor.bench.pool import execute_pool
 from visuomotor.bench.stats import describe, rate_with_ci
-from visuomotor.io import _clean, write_json_atomic
+from visuomotor.io import _clean, machine_info, write_json_atomic
 
 SCHEMA = "visuomotor.bench.disassembly/1"
 DEFAULT_PACK = "leaf2011"
@@ -398,8 +397,7 @@ def run_disassembly_bench(out: str | Path, quick: bool = False, seeds: int | Non
     results: dict[str, Any] = {
         "schema": SCHEMA,
         "config": config,
-        "machine": {"python": platform.python_version(), "platform": platform.platform(),
-                    "cpu_count": os.cpu_count(), "numpy": np.__version__},
+        "machine": machine_info(),
         "wall_time_s": time.perf_counter() - t0,  # this invocation (a resumed benchmark reuses earlier runs)
         "run_wall_time_s": float(sum(float(r.get("wall_s") or 0.0) for r in runs)),
         "rates": rows,

@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import platform
 import time
 from multiprocessing import get_context
 from pathlib import Path
@@ -21,7 +20,7 @@ import numpy as np
 
 from visuomotor.bench.cases import DEFAULT_SUITES, SUITES, Case
 from visuomotor.bench.stats import describe, wilson_interval
-from visuomotor.io import write_json_atomic
+from visuomotor.io import machine_info, write_json_atomic
 
 RECORD_KEYS = [
     "status", "success", "converged", "iterations", "final_error", "final_pixel_error", "final_position_error_m",
@@ -232,8 +231,7 @@ def run_servo_bench(
                 "detection_sweep": detection_sweep((0.3, 0.8) if quick else (0.3, 0.5, 0.8, 1.2))}
     results = {
         "config": config,
-        "machine": {"python": platform.python_version(), "platform": platform.platform(),
-                    "cpu_count": os.cpu_count(), "numpy": np.__version__},
+        "machine": machine_info(),
         "wall_time_s": time.time() - t0,
         "records": records,
         "summary": summarize_records(records),
