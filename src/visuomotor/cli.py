@@ -781,6 +781,36 @@ def _plan_only(cfg, out: Path) -> int:  # type: ignore[no-untyped-def]
     return 0
 
 
+def _cmd_teleop(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.disassembly.outcome import SkillError
+    from visuomotor.disassembly.pack import PackError
+    from visuomotor.io import write_json_atomic
+    from visuomotor.teleop.recording import save_lerobot, save_robomimic
+    from visuomotor.teleop.tasks import TeleopError, TeleopTaskConfig, run_teleop_task
+
+    try:
+        cfg = TeleopTaskConfig(task=args.task, mapping=args.mapping, pack=args.pack, setup=args.setup,
+                               target=args.target, seed=args.seed, pos_scale=args.pos_scale,
+                               force_preset=args.force_preset)
+        res = run_teleop_task(cfg)
+    except (TeleopError, PackError, SkillError, ValidationError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = res.summary()
+    write_json_atomic(out / "summary.json", summary)
+    if res.episode is not None:
+        save_robomimic(out / "demo.hdf5", [res.episode])
+        save_lerobot(out / "lerobot", [res.episode], overwrite=True)
+    ok = "done" if res.success else f"FAILED ({res.reason}: {res.message})"
+    print(f"{cfg.task} by a simulated operator ({cfg.mapping}): {ok} in {res.time_s:.1f} s, peak force "
+          f"{res.peak_force_n:.1f} N, {res.clutches} clutch cycles; {out}/summary.json, demo.hdf5, lerobot/")
+    return 0 if res.success else 1
+
+
 def _cmd_disassemble(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
@@ -986,6 +1016,24 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write DIR/plan.json, print the planned makespan and planning time, and exit")
     pda.add_argument("--no-report", action="store_true", help="skip report.html/.md and the figures")
     pda.set_defaults(func=_cmd_disassemble)
+
+    pte = sub.add_parser("teleop", help="one teleoperated task by the simulated operator (thesis §5.5)",
+                         description=(
+        "A simulated operator (a documented human model) performs one task through a master device and a mapping: "
+        "'cartesian' = a Phantom-Omni-like stylus with the Cartesian delta mapping (eq. 5.2) and scaled force "
+        "feedback (eq. 5.5), 'joint_mirror' = an identical leader arm (eqs. 5.6-5.8). Writes DIR/summary.json, "
+        "DIR/demo.hdf5 (robomimic layout) and DIR/lerobot/ (LeRobot v3 layout). Exit 0 on success, 1 on a failed "
+        "task, 2 on bad input."))
+    pte.add_argument("--task", default="unbolt", help="unbolt | remove_part | sort (default unbolt)")
+    pte.add_argument("--mapping", default="cartesian", help="cartesian | joint_mirror (default cartesian)")
+    pte.add_argument("--pack", default="leaf2011")
+    pte.add_argument("--setup", default="setup1")
+    pte.add_argument("--target", default=None, help="pack item id (default: the cell benchmark's first target)")
+    pte.add_argument("--seed", type=int, default=0)
+    pte.add_argument("--pos-scale", type=float, default=3.0, help="slave metres per stylus metre (default 3)")
+    pte.add_argument("--force-preset", default="thesis", help="thesis (G = 0.1) | as_coded (5e-4)")
+    pte.add_argument("--out", default="out/teleop", help="output folder (default: out/teleop)")
+    pte.set_defaults(func=_cmd_teleop)
 
     pce = sub.add_parser("cell", help="run one disassembly skill in the simulated cell", description=(
         "One reproducible trial of a skill (unbolt, remove_part, sort, ...) on a pack in a cell set-up, with "

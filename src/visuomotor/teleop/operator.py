@@ -1,0 +1,391 @@
+r"""A simulated human operator: a documented model of a person driving a master device toward a task goal.
+
+The model is built from textbook human-motor-control regularities, not fitted to the thesis' Table 5.4:
+
+* **Perception.** The operator judges the tool's pose relative to the goal from the cell's two fixed camera
+  views: each look returns the true error plus Gaussian noise (``visual_sigma_m``, ``visual_sigma_rad``); a new
+  look takes ``reaction_s`` (visual reaction time, ≈ 0.2–0.3 s).
+* **Aimed movements (speed–accuracy trade-off).** Each correction is one submovement of minimum-jerk profile
+  whose duration follows Fitts' law, ``MT = a + b log₂(2D/W + 1)``, with ``D`` the perceived distance and ``W``
+  twice the tolerance the phase needs; its endpoint scatters with a standard deviation proportional to the
+  distance (``endpoint_cv · D``, Schmidt's law of aimed movements). Coarse → fine emerges: large fast moves,
+  then small slow ones until the perceived error is within tolerance.
+* **Tremor.** Physiological tremor at the hand: a sinusoid of ``tremor_hz`` (8–12 Hz band) and amplitude
+  ``tremor_m`` plus white jitter, scaled into the slave by the mapping's position scale.
+* **Clutching.** A stroke that would leave the stylus' workspace is cut at its edge: the operator releases the
+  clutch, re-centres the stylus (``recentre_s``) and continues.
+* **Force.** Pressing, the operator regulates the force they *feel*: through the haptic device the feedback is
+  scaled by ``G`` and clipped at the device's maximum, so they aim at ``G · F*``; the leader arm feels 1:1. Force
+  perception follows Weber's law (``force_weber`` of the felt force, at least ``force_jnd_n``); the hand
+  pushes at up to ``press_speed_m_s`` (slave side), proportionally to the relative felt-force error.
+* **Hand on a leader arm.** A hand guiding the leader is a spring–damper on its flange (``hand_stiffness_n_m``,
+  ``hand_rot_stiffness``), pulling it toward where the hand means to be; the leader's damping and feedback resist.
+
+Stages (built by :mod:`visuomotor.teleop.tasks`): :class:`Reach` a pose within tolerances, :class:`Press` along
+an axis with a target force until a condition holds (with the tool button held or not), :class:`Button`
+(press or release a button, then wait), each labelled with its phase (coarse, fine, action, place).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from visuomotor.spatial import rotation_from_thetau, thetau_from_rotation
+from visuomotor.teleop.devices import HapticDevice, LeaderArm
+from visuomotor.teleop.mappings import CartesianDeltaMapper
+
+FloatArray = NDArray[np.float64]
+PHASE_ID = {"coarse": 0, "fine": 1, "action": 2, "place": 3}
+
+
+class OperatorModel(BaseModel):
+    """Parameters of the simulated person (see the module docstring for where each comes from)."""
+
+    model_config = ConfigDict(extra="forbid")
+    reaction_s: float = Field(0.25, ge=0, le=2)
+    fitts_a_s: float = Field(0.15, ge=0, le=2)
+    fitts_b_s: float = Field(0.12, ge=0.01, le=1)  # s per bit
+    endpoint_cv: float = Field(0.06, ge=0, le=0.5)
+    visual_sigma_m: float = Field(0.0008, ge=0, le=0.05)
+    visual_sigma_rad: float = Field(0.012, ge=0, le=0.5)
+    tremor_m: float = Field(0.0002, ge=0, le=0.005)
+    tremor_hz: float = Field(9.0, gt=0, le=20)
+    recentre_s: float = Field(0.6, ge=0, le=5)
+    force_weber: float = Field(0.1, ge=0, le=1)
+    force_jnd_n: float = Field(0.05, ge=0, le=2)
+    press_speed_m_s: float = Field(0.004, gt=0, le=0.1)  # (slave) pressing speed at a 100 % felt-force error
+    hand_stiffness_n_m: float = Field(400.0, gt=0, le=5000)
+    hand_rot_stiffness: float = Field(6.0, gt=0, le=200)  # N·m/rad
+    max_hand_force_n: float = Field(60.0, gt=0, le=300)
+    max_hand_speed_m_s: float = Field(0.25, gt=0, le=3)  # peak hand speed guiding an arm (or the slave's, scaled)
+
+
+@dataclass
+class Reach:
+    """Bring the TCP to ``goal`` (4×4, world) within ``tol_m`` / ``tol_rad`` (as the operator perceives it)."""
+
+    goal: FloatArray
+    tol_m: float
+    tol_rad: float
+    phase: str = "coarse"
+    tool: bool = False  # keep the tool button held meanwhile (a closed gripper, the vacuum on)
+    max_s: float = 60.0
+
+
+@dataclass
+class Press:
+    """Push along ``axis`` (world, unit) at ``force_n`` (slave side) until ``until()`` holds, with the tool
+    button held while ``tool``; fails the stage after ``max_s``. ``follow``: keep pressing after ``until`` for
+    ``follow_s`` s."""
+
+    axis: FloatArray
+    force_n: float
+    until: Callable[[], bool]
+    tool: bool = False
+    phase: str = "action"
+    max_s: float = 30.0
+    tool_after_s: float = 0.0  # press the tool button only once the felt force is reached and held this long
+    goal: FloatArray | None = None  # a pose whose position across the axis the operator keeps correcting toward
+
+
+@dataclass
+class Button:
+    """Set the ``tool`` button to ``on``, then wait ``wait_s`` (or until ``until()``)."""
+
+    on: bool
+    wait_s: float = 0.5
+    phase: str = "action"
+    until: Callable[[], bool] | None = None
+
+
+Stage = Reach | Press | Button
+
+
+class StageFailed(Exception):
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(f"{reason}: {message}")
+        self.reason, self.message = reason, message
+
+
+def min_jerk(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10 - 15 * s + 6 * s * s)
+
+
+@dataclass
+class SimulatedOperator:
+    """The person of the module docstring, driving ``session``'s device (haptic stylus or leader arm)."""
+
+    model: OperatorModel = field(default_factory=OperatorModel)
+    seed: int = 0
+    phase_time_s: dict[str, float] = field(default_factory=lambda: {k: 0.0 for k in PHASE_ID})
+    clutches: int = 0
+    submovements: int = 0
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+        self._tremor_phase = self.rng.uniform(0, 2 * math.pi, 3)
+        self._tool = False
+        self._hand: FloatArray | None = None  # where the hand means to be (device frame for a stylus, world for a
+        # leader's flange)
+
+    # -------------------------------------------------------------------------------------------- running
+    def run(self, session: Any, stages: list[Stage], deadline_s: float) -> None:
+        """Execute the stages in order; raises :class:`StageFailed` (the session's failure, a timeout, a stage
+        that did not reach its goal)."""
+        self.session = session
+        self.deadline = session.cell.t + deadline_s
+        dev = session.device
+        if isinstance(dev, HapticDevice):
+            dev.hand_pose = np.eye(4)
+            dev.hand_pose[:3, 3] = dev.centre_m
+            self._hand = dev.hand_pose.copy()
+            dev.buttons = {"clutch": False, "tool": False}
+        elif isinstance(dev, LeaderArm):
+            self._hand = dev.tcp()[0]
+        else:
+            raise StageFailed("device", f"the simulated operator drives a haptic stylus or a leader arm, not a "
+                              f"{dev.name}")
+        for st in stages:
+            session.phase = PHASE_ID.get(st.phase, -1)
+            t0 = session.cell.t
+            if isinstance(st, Reach):
+                self._reach(st)
+            elif isinstance(st, Press):
+                self._press(st)
+            else:
+                self._button(st)
+            self.phase_time_s[st.phase] = self.phase_time_s.get(st.phase, 0.0) + session.cell.t - t0
+
+    # ---------------------------------------------------------------------------------------------- ticks
+    def _tick(self) -> None:
+        s = self.session
+        dev = s.device
+        tr = self._tremor()
+        if isinstance(dev, HapticDevice):
+            T = np.array(self._hand, dtype=float)
+            T[:3, 3] = T[:3, 3] + tr
+            dev.hand_pose = T
+            dev.buttons["tool"] = self._tool
+        else:
+            self._guide_leader(dev, tr)
+            dev.buttons["tool"] = self._tool
+        s.tick()
+        if s.failure is not None:
+            raise StageFailed(s.failure, s.failure_message)
+        if s.cell.t > self.deadline:
+            raise StageFailed("timeout", "the operator ran out of time")
+
+    def _wait(self, seconds: float) -> None:
+        n = max(1, int(round(seconds / self.session.dt)))
+        for _ in range(n):
+            self._tick()
+
+    def _tremor(self) -> FloatArray:
+        m = self.model
+        t = self.session.cell.t
+        return (m.tremor_m * np.sin(2 * math.pi * m.tremor_hz * t + self._tremor_phase)
+                + self.rng.normal(0.0, 0.3 * m.tremor_m, 3))
+
+    def _guide_leader(self, dev: LeaderArm, tremor: FloatArray, push_n: FloatArray | None = None) -> None:
+        m = self.model
+        wMt, _ = dev.tcp()
+        H = self._hand
+        f = m.hand_stiffness_n_m * (H[:3, 3] + tremor - wMt[:3, 3])
+        if push_n is not None:
+            f = f + push_n
+        n = float(np.linalg.norm(f))
+        if n > m.max_hand_force_n:
+            f *= m.max_hand_force_n / n
+        tq = m.hand_rot_stiffness * thetau_from_rotation(H[:3, :3] @ wMt[:3, :3].T)
+        for _ in range(self.session.steps_per_tick):
+            dev.guide(np.concatenate([f, tq]), self.session.cell.dt)
+
+    # --------------------------------------------------------------------------------------------- stages
+    def _perceived_error(self, goal: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(position error m, rotation error θu rad) goal ⊖ TCP, as the operator sees them (world axes)."""
+        m = self.model
+        T = self.session.tcp()
+        dp = goal[:3, 3] - T[:3, 3] + self.rng.normal(0.0, m.visual_sigma_m, 3)
+        dr = thetau_from_rotation(goal[:3, :3] @ T[:3, :3].T) + self.rng.normal(0.0, m.visual_sigma_rad, 3)
+        return dp, dr
+
+    def _reach(self, st: Reach) -> None:
+        m = self.model
+        self._tool = st.tool
+        t_end = self.session.cell.t + st.max_s
+        while True:
+            dp, dr = self._perceived_error(st.goal)
+            if np.linalg.norm(dp) <= st.tol_m and np.linalg.norm(dr) <= st.tol_rad:
+                return
+            if self.session.cell.t > t_end:
+                raise StageFailed("misaligned", f"{st.phase} reach not within {1000 * st.tol_m:.1f} mm / "
+                                  f"{math.degrees(st.tol_rad):.1f}° after {st.max_s:.0f} s")
+            D = float(np.linalg.norm(dp))
+            A = float(np.linalg.norm(dr))
+            bits = max(math.log2(2 * D / (2 * st.tol_m) + 1), math.log2(2 * A / (2 * st.tol_rad) + 1))
+            mt = max(m.fitts_a_s + m.fitts_b_s * bits, 1.875 * D / m.max_hand_speed_m_s)  # min-jerk peak = 1.875 D/MT
+            aim_p = dp + self.rng.normal(0.0, m.endpoint_cv * D / math.sqrt(3), 3)
+            aim_r = dr + self.rng.normal(0.0, m.endpoint_cv * A / math.sqrt(3), 3)
+            self.submovements += 1
+            self._move(aim_p, aim_r, mt)
+            self._wait(m.reaction_s)
+
+    def _move(self, dp_w: FloatArray, dr_w: FloatArray, duration: float) -> None:
+        """One minimum-jerk submovement that displaces the slave by ``dp_w`` / rotates it by ``dr_w`` (world)."""
+        s = self.session
+        dev = s.device
+        if isinstance(dev, LeaderArm):
+            # identical arms in the same base: the hand aims at where the slave should be (the slave's pose plus the
+            # seen error), not at the leader's pose plus it — the follower lags a moving leader
+            H0 = s.tcp()
+            n = max(1, int(round(duration / s.dt)))
+            for k in range(1, n + 1):
+                a = min_jerk(k / n)
+                H = H0.copy()
+                H[:3, 3] = H0[:3, 3] + a * dp_w
+                H[:3, :3] = rotation_from_thetau(a * dr_w) @ H0[:3, :3]
+                self._hand = H
+                self._tick()
+            return
+        mp: CartesianDeltaMapper = s.mapping
+        remaining_p, remaining_r = np.array(dp_w, dtype=float), np.array(dr_w, dtype=float)
+        for _ in range(20):
+            if not dev.buttons.get("clutch"):
+                dev.buttons["clutch"] = True
+                self._tick()
+            H0 = np.array(self._hand, dtype=float)
+            d_dev = mp.master_delta_for(remaining_p)
+            r_dev = mp.R_sm.T @ remaining_r / max(mp.rot_scale, 1e-9)
+            # how much of the stroke fits in the workspace (a margin of 5 mm from the walls)
+            frac = 1.0
+            end = H0[:3, 3] + d_dev
+            if not dev.inside(end, 0.005):
+                c, h = np.asarray(dev.centre_m), 0.5 * np.asarray(dev.workspace_m) - 0.005
+                for i in range(3):
+                    if abs(d_dev[i]) > 1e-12:
+                        lim = (c[i] + math.copysign(h[i], d_dev[i]) - H0[i, 3]) / d_dev[i]
+                        frac = min(frac, max(lim, 0.0))
+            n = max(1, int(round(duration * max(frac, 0.2) / s.dt)))
+            for k in range(1, n + 1):
+                a = min_jerk(k / n) * frac
+                H = H0.copy()
+                H[:3, 3] = H0[:3, 3] + a * d_dev
+                H[:3, :3] = rotation_from_thetau(a * r_dev) @ H0[:3, :3]
+                self._hand = H
+                self._tick()
+            remaining_p, remaining_r = remaining_p * (1 - frac), remaining_r * (1 - frac)
+            if frac >= 1.0 - 1e-9:
+                return
+            self._clutch_recentre()
+
+    def _clutch_recentre(self) -> None:
+        """Release the clutch, bring the stylus back to the workspace centre, close the clutch."""
+        s = self.session
+        dev: HapticDevice = s.device
+        self.clutches += 1
+        dev.buttons["clutch"] = False
+        self._tick()
+        H0 = np.array(self._hand, dtype=float)
+        c = np.asarray(dev.centre_m)
+        n = max(1, int(round(self.model.recentre_s / s.dt)))
+        for k in range(1, n + 1):
+            H = H0.copy()
+            H[:3, 3] = H0[:3, 3] + min_jerk(k / n) * (c - H0[:3, 3])
+            self._hand = H
+            self._tick()
+        dev.buttons["clutch"] = True
+        self._tick()
+
+    def _felt(self, axis_w: FloatArray) -> float:
+        """The force the operator feels pushing back along ``-axis`` (slave units for a leader; device units for a
+        stylus), with Weber's-law noise."""
+        s = self.session
+        m = self.model
+        if isinstance(s.device, HapticDevice):
+            f = float(-(s.mapping.R_sm @ s.felt_n) @ axis_w)
+        else:
+            f = float(-np.asarray(s.felt_n) @ axis_w)
+        sigma = max(m.force_weber * abs(f), m.force_jnd_n)
+        return f + float(self.rng.normal(0.0, sigma))
+
+    def _press(self, st: Press) -> None:
+        s = self.session
+        m = self.model
+        axis = np.asarray(st.axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        haptic = isinstance(s.device, HapticDevice)
+        target = st.force_n * (float(s.mapping.force_gain) if haptic else 1.0)
+        if haptic:
+            target = min(target, 0.9 * s.device.max_force_n)
+            dev: HapticDevice = s.device
+            if not dev.buttons.get("clutch"):
+                dev.buttons["clutch"] = True
+        t0 = s.cell.t
+        reached_at: float | None = None
+        felt_f = 0.0
+        P = np.outer(axis, axis)
+        lat_rate = np.zeros(3)  # the hand's sideways correction speed (slave axes, m/s) from the last look
+        next_look = t0
+        self._tool = st.tool and st.tool_after_s <= 0
+        while not st.until():
+            if s.cell.t - t0 > st.max_s:
+                raise StageFailed("misaligned" if st.tool else "contact_not_found",
+                                  f"{st.phase}: the press did not succeed within {st.max_s:.0f} s")
+            if st.goal is not None and s.cell.t >= next_look:
+                dp, _ = self._perceived_error(st.goal)
+                lat = (np.eye(3) - P) @ dp
+                lat_rate = lat / max(2 * m.reaction_s, 0.2)  # corrected over the next two reaction times
+                next_look = s.cell.t + m.reaction_s
+            felt_f = 0.8 * felt_f + 0.2 * self._felt(axis)
+            err = target - felt_f
+            if reached_at is None and abs(err) < 0.15 * target:
+                reached_at = s.cell.t
+            if st.tool and reached_at is not None and s.cell.t - reached_at >= st.tool_after_s:
+                self._tool = True
+            if haptic:
+                v = float(np.clip(m.press_speed_m_s * err / max(target, 1e-6), -m.press_speed_m_s, m.press_speed_m_s))
+                d_dev = s.mapping.master_delta_for((axis * v + lat_rate) * s.dt)
+                H = np.array(self._hand, dtype=float)
+                H[:3, 3] = dev.clip(H[:3, 3] + d_dev)
+                if not dev.inside(H[:3, 3], 0.002):
+                    self._clutch_recentre()
+                    H = np.array(self._hand, dtype=float)
+                self._hand = H
+                self._tick()
+            else:
+                # the hand pushes the leader with the force it means and holds (corrects) the sideways position
+                push = axis * float(np.clip(st.force_n + 0.5 * err, 0.0, m.max_hand_force_n))
+                wMt, _ = s.device.tcp()
+                H = np.array(self._hand, dtype=float)
+                H[:3, 3] = P @ wMt[:3, 3] + (np.eye(3) - P) @ (H[:3, 3] + lat_rate * s.dt)
+                self._hand = H
+                self._guide_push(push)
+        self._tool = st.tool
+
+    def _guide_push(self, push: FloatArray) -> None:
+        s = self.session
+        dev = s.device
+        dev.buttons["tool"] = self._tool
+        self._guide_leader(dev, self._tremor(), push)
+        s.tick()
+        if s.failure is not None:
+            raise StageFailed(s.failure, s.failure_message)
+        if s.cell.t > self.deadline:
+            raise StageFailed("timeout", "the operator ran out of time")
+
+    def _button(self, st: Button) -> None:
+        self._tool = st.on
+        n = max(1, int(round(st.wait_s / self.session.dt)))
+        for _ in range(n):
+            self._tick()
+            if st.until is not None and st.until():
+                return
+        if st.until is not None and not st.until():
+            raise StageFailed("action_failed", f"{st.phase}: the tool did not do what was expected")

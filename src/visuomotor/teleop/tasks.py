@@ -1,0 +1,264 @@
+r"""Teleoperated disassembly tasks in the simulated cell (thesis §5.5.4) and the runner that scores them.
+
+Each task turns a target of the pack model into the simulated operator's stages (coarse → fine → action →
+place) for the arm of the set-up carrying the right tool; the simulator's referee decides success with the same
+criteria as the automatic skills (the part or fastener really lies in its bin), and the session adds the
+teleoperation failure criteria of §5.5.4 (force over 40 N, the first attempt counts).
+
+* ``unbolt`` — socket over the head, press and run the tool until the fastener is out and held by the magnetic
+  socket, carry it to the fasteners bin, drop it (tool: the socket wrench);
+* ``remove_part`` — a gripper or suction grasp of a cover/bus bar/plate, lift, carry, release in its bin;
+* ``sort`` — a module from the staging fixture into its bin with the suction gripper.
+
+The operator's goal poses come from the pack model (where the target is), seen through the operator's perception
+model; the arm is the set-up's first arm with the needed tool (the cell benchmark's set-up 1 by default: UR10e and
+iiwa slaves — the thesis used Pandas; the mappings take any arm).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from visuomotor.disassembly.motion import tool_pose_facing
+from visuomotor.disassembly.outcome import Outcome
+from visuomotor.disassembly.pack import load_pack
+from visuomotor.disassembly.referee import judge
+from visuomotor.disassembly.setups import load_setup
+from visuomotor.disassembly.skills.common import over_pose
+from visuomotor.teleop.devices import HapticDevice, LeaderArm
+from visuomotor.teleop.mappings import CartesianDeltaMapper, JointMirrorMapper
+from visuomotor.teleop.operator import Button, OperatorModel, Press, Reach, SimulatedOperator, StageFailed
+from visuomotor.teleop.session import SessionConfig, TeleopSession
+
+TASKS: dict[str, str] = {"unbolt": "nutrunner", "remove_part": "gripper|suction", "sort": "suction"}
+MAPPING_NAMES = ("cartesian", "joint_mirror")
+
+
+class TeleopError(ValueError):
+    """A bad task, mapping, target or parameter."""
+
+
+class TeleopTaskConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    task: str = "unbolt"
+    mapping: str = "cartesian"
+    pack: str = "leaf2011"
+    setup: str = "setup1"
+    target: str | None = None
+    seed: int = 0
+    pos_scale: float = Field(3.0, gt=0, le=20)  # Cartesian mapping: slave m per stylus m
+    rot_scale: float = Field(1.0, ge=0, le=5)
+    force_preset: str = "thesis"
+    time_budget_s: float = Field(600.0, gt=0, le=7200)
+    record: bool = True
+    operator: OperatorModel = Field(default_factory=OperatorModel)
+
+
+@dataclass
+class TeleopResult:
+    config: TeleopTaskConfig
+    success: bool
+    reason: str | None
+    message: str
+    time_s: float
+    phase_time_s: dict[str, float]
+    peak_force_n: float
+    clutches: int
+    submovements: int
+    wall_s: float
+    episode: Any = None
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        return {"task": self.config.task, "mapping": self.config.mapping, "target": self.config.target,
+                "seed": self.config.seed, "success": self.success, "reason": self.reason, "message": self.message,
+                "time_s": self.time_s, "phase_time_s": self.phase_time_s, "peak_force_n": self.peak_force_n,
+                "clutches": self.clutches, "submovements": self.submovements, "wall_s": self.wall_s,
+                **self.details}
+
+
+def _check(cfg: TeleopTaskConfig) -> None:
+    if cfg.task not in TASKS:
+        raise TeleopError(f"unknown teleoperation task {cfg.task!r}; tasks: {', '.join(TASKS)}")
+    if cfg.mapping not in MAPPING_NAMES:
+        raise TeleopError(f"unknown mapping {cfg.mapping!r}; mappings: {', '.join(MAPPING_NAMES)}")
+
+
+def default_target(pack: Any, task: str) -> str:
+    from visuomotor.disassembly.trial import target_pool
+
+    skill = "sort" if task == "sort" else task
+    return target_pool(pack, skill)[0]
+
+
+def _arm_for(cell: Any, kinds: tuple[str, ...]) -> Any:
+    for k in kinds:
+        for a in cell.arms.values():
+            if a.tool_kind == k:
+                return a
+    raise TeleopError(f"set-up {cell.setup.name} has no arm with a {' or '.join(kinds)}")
+
+
+def build_cell(cfg: TeleopTaskConfig) -> tuple[Any, str, str]:
+    """The cell for a task (the target's prerequisites removed; a sorted module on the staging fixture), the
+    target and the skill the referee judges it as."""
+    from visuomotor.disassembly.cell import Cell
+    from visuomotor.disassembly.trial import TrialConfig, initial_state
+
+    pack = load_pack(cfg.pack)
+    setup = load_setup(cfg.setup)
+    target = cfg.target or default_target(pack, cfg.task)
+    try:
+        pack.get(target)
+    except KeyError as exc:
+        raise TeleopError(str(exc.args[0])) from None
+    skill = cfg.task
+    if skill == "unbolt" and (target not in pack.fasteners or not pack.fasteners[target].threaded):
+        raise TeleopError(f"unbolt needs a threaded fastener; {target!r} is not one")
+    if skill in ("remove_part", "sort") and target not in pack.components:
+        raise TeleopError(f"{skill} needs a component; {target!r} is not one")
+    rng = np.random.default_rng(cfg.seed)
+    state, active = initial_state(pack, setup, skill, target, rng, TrialConfig(skill=skill))
+    cell = Cell(pack, setup, state, active, seed=cfg.seed, force_limit_n=40.0)
+    from visuomotor.disassembly.electrical import module_states
+
+    cell.module_states = module_states(pack, cfg.seed)
+    return cell, target, skill
+
+
+def _part_pose(cell: Any, target: str) -> np.ndarray:
+    return cell.body_pose(target)
+
+
+def stages_for(cell: Any, arm: Any, task: str, target: str) -> list[Any]:
+    """The operator's stages for ``task`` on ``target`` (goals in the world from the simulated scene)."""
+    setup, pack = cell.setup, cell.pack
+    if task == "unbolt":
+        th = cell.threads[target]
+        wMo = np.eye(4)
+        wMo[:3, :3] = cell.data.xmat[th.body].reshape(3, 3)
+        wMo[:3, 3] = cell.data.xpos[th.body]
+        tool = arm.tool
+        z = tool_pose_facing(wMo, 0.0)[:3, 2]
+        bin_spec = setup.bins_of(pack.fasteners[target].bin)[0]
+        over_bin = over_pose(bin_spec.pose.matrix()[:3, 3], bin_spec.size_m[2] + 0.25)
+        return [
+            Reach(tool_pose_facing(wMo, 0.06), 0.01, 0.08, "coarse"),
+            Reach(tool_pose_facing(wMo, 0.004), 0.0012, 0.03, "fine"),
+            Press(z, 8.0, lambda: tool.carrying is not None, tool=True, phase="action", max_s=60.0,
+                  goal=tool_pose_facing(wMo, 0.0)),
+            Button(False, 0.3, "place"),
+            Reach(tool_pose_facing(wMo, 0.10), 0.02, 0.15, "place"),
+            Reach(over_bin, 0.03, 0.3, "place"),
+            Button(True, 0.6, "place", until=lambda: tool.carrying is None),
+            Button(False, 0.5, "place"),
+        ]
+    c = pack.components[target]
+    wMo = _part_pose(cell, target)
+    top = _top_point(cell, c, wMo)
+    bin_spec = setup.bins_of(c.bin)[0]
+    over_bin = over_pose(bin_spec.pose.matrix()[:3, 3], bin_spec.size_m[2] + 0.15 + _height(c))
+    yaw = _yaw_along(c, wMo, arm.tool_kind)
+    if arm.tool_kind == "suction":
+        z = np.array([0.0, 0.0, -1.0])
+        tool = arm.tool
+        return [
+            Reach(over_pose(top, 0.08, yaw), 0.01, 0.08, "coarse"),
+            Reach(over_pose(top, 0.006, yaw), 0.003, 0.03, "fine"),
+            Press(z, 10.0, lambda: tool.held is not None, tool=True, tool_after_s=0.5, phase="action",
+                  max_s=20.0, goal=over_pose(top, 0.0, yaw)),
+            Reach(over_pose(top, 0.15, yaw), 0.02, 0.1, "place", tool=True),
+            Reach(over_bin, 0.04, 0.3, "place", tool=True),
+            Button(False, 1.0, "place"),
+        ]
+    # gripper: fingers across the narrow side, below the top face
+    b = c.boxes[0]
+    depth = min(float(min(b.size)) + 0.0015, 0.02)
+    return [
+        Reach(over_pose(top, 0.08, yaw), 0.01, 0.08, "coarse"),
+        Reach(over_pose(top, -depth, yaw), 0.002, 0.04, "fine"),
+        Button(True, 1.0, "action"),
+        Reach(over_pose(top, 0.15, yaw), 0.02, 0.1, "place", tool=True),
+        Reach(over_bin, 0.04, 0.3, "place", tool=True),
+        Button(False, 1.0, "place"),
+    ]
+
+
+def _height(c: Any) -> float:
+    return float(min(c.boxes[0].size))
+
+
+def _top_point(cell: Any, c: Any, wMo: np.ndarray) -> np.ndarray:
+    from visuomotor.disassembly.skills.looking import top_face_o
+
+    return wMo[:3, :3] @ top_face_o(c, wMo[:3, :3])[0] + wMo[:3, 3]
+
+
+def _yaw_along(c: Any, wMo: np.ndarray, kind: str) -> float:
+    b = c.boxes[0]
+    R = wMo[:3, :3]
+    vert = int(np.argmax([abs(R[2, i]) for i in range(3)]))
+    horiz = [i for i in range(3) if i != vert]
+    long_i = max(horiz, key=lambda i: b.size[i])
+    x = R[:, long_i]
+    yaw = float(np.arctan2(x[1], x[0]))
+    if kind == "gripper":
+        yaw += np.pi / 2
+    return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
+
+
+def make_master(cfg: TeleopTaskConfig, cell: Any, arm: Any) -> tuple[Any, Any]:
+    """Device and mapping of ``cfg.mapping`` for ``arm``: a Phantom-Omni-like stylus with the Cartesian delta
+    mapping (master axes = the slave base's axes), or an identical leader arm with joint mirroring."""
+    if cfg.mapping == "cartesian":
+        return HapticDevice(), CartesianDeltaMapper(pos_scale=cfg.pos_scale, rot_scale=cfg.rot_scale,
+                                                    force_gain=cfg.force_preset)
+    chain = arm.mj.robot
+    mp = JointMirrorMapper.for_robot(chain)
+    return LeaderArm(chain=chain, q=arm.mj.q.copy(), damping=mp.leader_d_free.copy(), dq_max=mp.dq_max_free.copy()), mp
+
+
+def run_teleop_task(cfg: TeleopTaskConfig) -> TeleopResult:
+    """One teleoperated task by the simulated operator, scored by the referee and the §5.5.4 criteria."""
+    _check(cfg)
+    w0 = time.perf_counter()
+    cell, target, skill = build_cell(cfg)
+    cfg = cfg.model_copy(update={"target": target})
+    kinds = ("nutrunner",) if skill == "unbolt" else ("suction",) if skill == "sort" else \
+        (cell.pack.components[target].grasp,) if cell.pack.components[target].grasp in ("suction", "gripper") \
+        else ("gripper", "suction")
+    arm = _arm_for(cell, kinds)
+    device, mapping = make_master(cfg, cell, arm)
+    session = TeleopSession(cell, arm.id, device, mapping, SessionConfig(record=cfg.record),
+                            part=target if target in cell.pack.components else None)
+    op = SimulatedOperator(cfg.operator, seed=cfg.seed)
+    cell.monitor.peak_force_n = {k: 0.0 for k in cell.monitor.peak_force_n}
+    t0 = cell.t
+    reason, message = None, ""
+    try:
+        op.run(session, stages_for(cell, arm, skill, target), cfg.time_budget_s)
+        arm.hold()
+        arm.mj.payload_mass = 0.0
+        cell.settle(1.0)
+    except StageFailed as exc:
+        reason, message = exc.reason, exc.message
+    judged = "remove_part" if skill == "sort" else skill
+    out = Outcome(skill=judged, target=target, arm=arm.id, success=reason is None)
+    verdict = judge(cell, out)
+    if reason is None and not verdict.success:
+        reason, message = verdict.reason or "failed", "the referee: " + str(verdict.details)
+    if reason is None and session.failure is not None:
+        reason, message = session.failure, session.failure_message
+    success = reason is None
+    ep = session.episode(task=cfg.task, mapping=cfg.mapping, robot=arm.mj.robot.name, arm_id=arm.id,
+                         fps=1.0 / session.dt, success=success, reason=reason, seed=cfg.seed,
+                         meta={"target": target, "pack": cfg.pack, "setup": cfg.setup, "operator": "simulated"}) \
+        if cfg.record else None
+    return TeleopResult(cfg, success, reason, message, cell.t - t0, dict(op.phase_time_s), session.peak_force_n,
+                        op.clutches, op.submovements, time.perf_counter() - w0, ep,
+                        {"arm": arm.id, "real_time_factor": cell.real_time_factor()})
