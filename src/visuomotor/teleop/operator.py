@@ -164,7 +164,8 @@ class SimulatedOperator:
             self.phase_time_s[st.phase] = self.phase_time_s.get(st.phase, 0.0) + session.cell.t - t0
 
     # ---------------------------------------------------------------------------------------------- ticks
-    def _tick(self) -> None:
+    def _tick(self, push_n: FloatArray | None = None) -> None:
+        """One control tick: the hand (plus tremor, plus a push along an axis on a leader) moves the device."""
         s = self.session
         dev = s.device
         tr = self._tremor()
@@ -172,10 +173,9 @@ class SimulatedOperator:
             T = np.array(self._hand, dtype=float)
             T[:3, 3] = T[:3, 3] + tr
             dev.hand_pose = T
-            dev.buttons["tool"] = self._tool
         else:
-            self._guide_leader(dev, tr)
-            dev.buttons["tool"] = self._tool
+            self._guide_leader(dev, tr, push_n)
+        dev.buttons["tool"] = self._tool
         s.tick()
         if s.failure is not None:
             raise StageFailed(s.failure, s.failure_message)
@@ -366,19 +366,8 @@ class SimulatedOperator:
                 H = np.array(self._hand, dtype=float)
                 H[:3, 3] = P @ wMt[:3, 3] + (np.eye(3) - P) @ (H[:3, 3] + lat_rate * s.dt)
                 self._hand = H
-                self._guide_push(push)
+                self._tick(push)
         self._tool = st.tool
-
-    def _guide_push(self, push: FloatArray) -> None:
-        s = self.session
-        dev = s.device
-        dev.buttons["tool"] = self._tool
-        self._guide_leader(dev, self._tremor(), push)
-        s.tick()
-        if s.failure is not None:
-            raise StageFailed(s.failure, s.failure_message)
-        if s.cell.t > self.deadline:
-            raise StageFailed("timeout", "the operator ran out of time")
 
     def _button(self, st: Button) -> None:
         self._tool = st.on
