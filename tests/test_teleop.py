@@ -261,3 +261,54 @@ def test_cli_teleop_bad_input_exits_2(tmp_path, capsys) -> None:
     assert main(["teleop", "--task", "juggle", "--out", str(tmp_path)]) == 2
     assert "unknown teleoperation task" in capsys.readouterr().err
     assert main(["teleop", "--mapping", "telepathy", "--out", str(tmp_path)]) == 2
+
+
+def test_simulated_operator_sorts_a_module_through_the_leader_arm() -> None:
+    """Joint mirroring end to end: the leader guided by the simulated hand, the follower at the physics rate, the
+    cups sealed (the vacuum gauge), the module carried at the carrying height and released in its bin."""
+    from visuomotor.teleop.tasks import TeleopTaskConfig, run_teleop_task
+
+    r = run_teleop_task(TeleopTaskConfig(task="sort", mapping="joint_mirror", seed=0, record=False))
+    assert r.success, r.summary()
+    assert r.peak_force_n < 40.0 and r.clutches == 0  # a leader arm has no clutch cycles
+
+
+def test_teleop_bench_aggregation_and_report(tmp_path) -> None:
+    from visuomotor.bench.teleop import aggregate, smd, targets, trials
+    from visuomotor.bench.teleop_report import write_report
+
+    def rec(task, mapping, seed, target, ok, t, reason=None, peak=10.0):
+        return {"id": f"{task}|{mapping}|{seed}|{target}", "task": task, "mapping": mapping, "seed": seed,
+                "target": target, "status": "ok",
+                "summary": {"success": ok, "reason": reason, "time_s": t, "peak_force_n": peak, "clutches": 1,
+                            "phase_time_s": {"coarse": t / 4, "fine": t / 2, "action": t / 8, "place": t / 8},
+                            "record_wall_s": 0.01, "tick_wall_s": 1.0}}
+
+    recs = []
+    for s in range(3):
+        recs += [rec("cover removal", "cartesian", s, "front_rh.bus_bar_cover", True, 100.0 + 10 * s)]
+        recs += [rec("cover removal", "joint_mirror", s, "front_rh.bus_bar_cover", s != 2, 60.0 + 5 * s,
+                     None if s != 2 else "force_limit", 50.0 if s == 2 else 8.0)]
+    tr = trials(recs, quick=True)
+    assert len(tr) == 6 and sum(t["success"] for t in tr) == 5
+    rows = aggregate(tr)
+    jm = next(r for r in rows if r["task"] == "cover removal" and r["mapping"] == "joint_mirror")
+    assert jm["success"]["k"] == 2 and jm["failure_causes"] == {"force_limit": 1} and jm["trials_over_40n"] == 1
+    assert np.isclose(jm["phase_share"]["fine"], 0.5)
+    assert np.isclose(jm["smd_cartesian_vs_joint"], smd([100.0, 110.0, 120.0], [60.0, 65.0]))
+    tg = {t["target"][:20]: t for t in targets(rows, tr)}
+    assert tg["a zero-latency simul"]["passed"] is False  # a failed trial, and two tasks are not built
+    assert tg["force guard: no slav"]["passed"] is False
+    assert tg["recording adds ≤ 5 %"]["passed"] is True
+    res = {"quick": True, "seeds": 3, "workers": 1, "wall_s": 1.0, "crashed_items": 0, "rows": rows, "trials": tr,
+           "targets": targets(rows, tr)}
+    write_report(tmp_path, res)
+    html = (tmp_path / "report.html").read_text()
+    assert "simulated operator" in html and "MISS" in html and (tmp_path / "figures" / "table54.png").is_file()
+    assert smd([1.0], [2.0, 3.0]) is None
+
+
+def test_cli_bench_teleop_bad_seeds_exit_2(tmp_path) -> None:
+    from visuomotor.cli import main
+
+    assert main(["bench", "teleop", "--seeds", "0", "--out", str(tmp_path)]) == 2

@@ -856,6 +856,32 @@ def _cmd_disassemble(args: argparse.Namespace) -> int:
     return 0 if s["completed"] else 1
 
 
+def _cmd_bench_teleop(args: argparse.Namespace) -> int:
+    from visuomotor.bench.teleop import run_teleop_bench
+
+    try:
+        res = run_teleop_bench(args.out, quick=args.quick, seeds=args.seeds, workers=args.workers,
+                               resume=not args.fresh)
+    except ValueError as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"interrupted: finished items are in {Path(args.out) / 'partial.jsonl'}; rerun to resume",
+              file=sys.stderr)
+        return 130
+    for r in res["rows"]:
+        if "success" in r:
+            s = r["success"]
+            t = r["time_mean_s"]
+            print(f"{r['task']:<22} {r['mapping']:<13} success {s['k']}/{s['n']}, mean time "
+                  f"{'—' if t is None else f'{t:.0f} s'}, peak force {r['peak_force_n']:.1f} N")
+    for t in res["targets"]:
+        mark = {True: "PASS", False: "MISS", None: "n/a "}[t["passed"]]
+        print(f"{mark} {t['target']}: {t['value']}")
+    print(f"report: {Path(args.out) / 'report.html'}")
+    return 1 if res["crashed_items"] else 0
+
+
 def _cmd_bench_disassembly(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
@@ -967,6 +993,20 @@ def build_parser() -> argparse.ArgumentParser:
     pbl.add_argument("--no-render", action="store_true", help="skip the render-speed trial (overview video)")
     pbl.add_argument("--no-progress", action="store_true", help="no progress bar (log lines instead)")
     pbl.set_defaults(func=_cmd_bench_cell)
+
+    pbt = bsub.add_parser("teleop", help="Table 5.4 analogue: simulated operators on both teleoperation mappings",
+                          description=(
+        "Unbolting (4x), cover removal and sorting (2x) by the simulated operator through the haptic stylus "
+        "(Cartesian mapping) and the leader arm (joint mirroring), N seeds each: success rate, completion time with "
+        "phase shares, failure causes, peak force, SMD between the mappings, recording overhead; the thesis' "
+        "Table 5.4 beside ours. Writes DIR/results.json, report.md, report.html; items checkpoint to "
+        "DIR/partial.jsonl and a rerun resumes. Exit 1 if any item crashed."))
+    pbt.add_argument("--out", default="out/bench_teleop", help="output folder (default: out/bench_teleop)")
+    pbt.add_argument("--quick", action="store_true", help="one target per task, one seed (about a minute)")
+    pbt.add_argument("--seeds", type=int, default=None, help="trials per task and mapping (default 10, quick 1)")
+    pbt.add_argument("--workers", type=int, default=1, help="items in parallel (default 1)")
+    pbt.add_argument("--fresh", action="store_true", help="ignore DIR/partial.jsonl and run everything again")
+    pbt.set_defaults(func=_cmd_bench_teleop)
 
     pbd = bsub.add_parser("disassembly", help="whole-pack disassembly under fault rates (thesis Table 5.1)",
                           description=(

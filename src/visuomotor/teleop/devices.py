@@ -54,9 +54,9 @@ class DeviceState:
     def vector(self) -> FloatArray:
         """The state as a flat vector (for recording): pose as position + rotation vector θu, or the twist, or q."""
         if self.kind == "pose" and self.pose is not None:
-            from visuomotor.spatial import thetau_from_rotation
+            from visuomotor.spatial.transforms import _thetau
 
-            return np.concatenate([self.pose[:3, 3], thetau_from_rotation(self.pose[:3, :3])])
+            return np.concatenate([self.pose[:3, 3], _thetau(np.ascontiguousarray(self.pose[:3, :3]))])
         if self.kind == "twist" and self.twist is not None:
             return np.asarray(self.twist, dtype=float)
         return np.asarray(self.q if self.q is not None else np.zeros(0), dtype=float)
@@ -294,9 +294,10 @@ class LeaderArm(Device):
     gravity-compensated torque mode, so its joints move as a damped system driven by the hand's wrench at the
     flange and the feedback torque of the mapping (eq. 5.8: ``τ_l = τ_ext − K_{d,l} q̇_l``):
 
-    .. math::  \dot q_l = \operatorname{clip}\big((J_l^\top F_{hand} + τ_{fb}) / d_l,\ \pm\dot q_{max}\big)
+    .. math::  (D_l + J_l^\top B_h J_l)\,\dot q_l = J_l^\top F_{hand} + τ_{fb}, \quad |\dot q_l| ≤ \dot q_{max}
 
-    with ``d_l`` the leader damping per joint (N·m·s/rad). ``chain`` is the slave's kinematic chain (same base).
+    with ``D_l`` the leader damping per joint (N·m·s/rad) and ``B_h`` the damping of the hand and arm holding it.
+    ``chain`` is the slave's kinematic chain (same base).
     """
 
     kind: ClassVar[Literal["pose", "twist", "joint"]] = "joint"
@@ -309,6 +310,8 @@ class LeaderArm(Device):
     buttons: dict[str, bool] = field(default_factory=lambda: {"clutch": True})
     fMt: FloatArray = field(default_factory=lambda: np.eye(4))
     tau_fb: FloatArray = field(default_factory=lambda: np.zeros(0))
+    hand_pose: FloatArray | None = None  # where the hand holding the flange means to be (world); None: hands off
+    hand_gains: tuple[float, float, float, float, float] = (400.0, 6.0, 20.0, 0.3, 60.0)  # k, k_rot, b, b_rot, F_max
 
     def __post_init__(self) -> None:
         if self.chain is None:
@@ -327,14 +330,39 @@ class LeaderArm(Device):
         X = self.chain.fk_all(self.q)
         return _tcp_state(np.ascontiguousarray(X), np.ascontiguousarray(self.fMt))
 
-    def guide(self, wrench_hand: FloatArray, dt: float) -> None:
+    def guide(self, wrench_hand: FloatArray, dt: float, hand_damping: tuple[float, float] = (0.0, 0.0)) -> None:
         """Advance the leader by ``dt`` under the hand's wrench (N, N·m at the TCP, world axes) and the current
-        feedback torque :attr:`tau_fb`; joints stop at their limits."""
+        feedback torque :attr:`tau_fb`; the hand's own damping ``(b_v N·s/m, b_ω N·m·s/rad)`` on the TCP's motion
+        is applied implicitly, ``(D + J^⊤ B J) q̇ = J^⊤ F + τ_fb``; joints stop at their limits."""
         _, J = self.tcp()
-        qd = (J.T @ np.asarray(wrench_hand, dtype=float) + self.tau_fb) / self.damping
+        rhs = J.T @ np.asarray(wrench_hand, dtype=float) + self.tau_fb
+        if hand_damping[0] > 0 or hand_damping[1] > 0:
+            B = np.diag([hand_damping[0]] * 3 + [hand_damping[1]] * 3)
+            qd = np.linalg.solve(np.diag(self.damping) + J.T @ B @ J, rhs)
+        else:
+            qd = rhs / self.damping
         qd = np.clip(qd, -self.dq_max, self.dq_max)
         self.q = np.clip(self.q + qd * dt, self.chain.q_min, self.chain.q_max)
         self.qd = qd
+
+    def hand_step(self, dt: float) -> None:
+        """Advance by ``dt`` with the hand (a spring–damper toward :attr:`hand_pose`, gains :attr:`hand_gains`:
+        N/m, N·m/rad, N·s/m, N·m·s/rad, force cap N) on the TCP; without a hand the leader only feels the
+        feedback."""
+        k, k_rot, b, b_rot, f_max = self.hand_gains
+        if self.hand_pose is None:
+            self.guide(np.zeros(6), dt)
+            return
+        from visuomotor.spatial.transforms import _thetau
+
+        wMt, _ = self.tcp()
+        H = self.hand_pose
+        f = k * (H[:3, 3] - wMt[:3, 3])
+        n = float(np.linalg.norm(f))
+        if n > f_max:
+            f *= f_max / n
+        tq = k_rot * _thetau(np.ascontiguousarray(H[:3, :3] @ wMt[:3, :3].T))
+        self.guide(np.concatenate([f, tq]), dt, (b, b_rot))
 
     def read(self, t: float) -> DeviceState:
         return DeviceState("joint", t, q=self.q.copy(), buttons=dict(self.buttons))

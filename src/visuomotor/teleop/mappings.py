@@ -26,7 +26,8 @@ torque limits.
 
 **Force guard.** Both mappings cap the spring force the slave's controller may build against the environment at
 ``guard_fraction × force_limit_n`` (default 0.8 × 40 N): the Cartesian spring wrench is saturated, the joint
-reference is pulled back towards the measured joints until the static TCP force it implies is under the cap. A
+reference is pulled back, once the wrist feels contact (over ``contact_n``), towards the measured joints until the
+static TCP force it implies is under the cap (in free space a heavy follower needs its full stiffness to keep up). A
 session still fails a task whose measured force exceeds the limit (an impact can), thesis §5.5.4.
 
 Deviations from the printed equations: eq. 5.2 multiplies the delta by the full homogeneous frame transform, which
@@ -169,7 +170,12 @@ class JointMirrorMapper:
     leader_d_contact: FloatArray = field(default_factory=lambda: FRANKA_LEADER_D_CONTACT.copy())
     contact_n: float = FRANKA_CONTACT_N[1]
     force_scale: float = 1.0  # 1:1 feedback
+    feedback_cutoff_hz: float = 5.0  # first-order low-pass of the fed-back torque (0: none)
+    critical_damping: bool = True  # a session replaces d_gains by 2√(K M_ii) of the simulated follower
+    contact_hold_s: float = 0.5  # decay time of the leader's contact damping after the contact ends
+    _contact_w: float = 0.0
     q_ref: FloatArray | None = None
+    _tau_fb: FloatArray | None = None
 
     def __post_init__(self) -> None:
         arrays = ("p_gains", "d_gains", "dq_max_free", "dq_max_contact", "leader_d_free", "leader_d_contact")
@@ -229,13 +235,28 @@ class JointMirrorMapper:
         self.q_ref = self.q_ref + step
         return self.q_ref.copy(), step / dt
 
-    def leader_damping(self, force_n: float) -> FloatArray:
+    def leader_damping(self, force_n: float, dt: float = 0.0) -> FloatArray:
+        """The leader's damping, blended from free space to contact by the contact weight; with ``dt`` > 0 the
+        weight rises at once but decays with ``contact_hold_s`` (a bounce off the contact does not drop the leader
+        to its free-space damping, which would let the hand slam it back)."""
         w = self.blend(force_n)
+        if dt > 0.0:
+            w = max(w, self._contact_w * float(np.exp(-dt / self.contact_hold_s)))
+            self._contact_w = w
         return (1 - w) * self.leader_d_free + w * self.leader_d_contact
 
-    def feedback(self, tau_ext_f: FloatArray) -> FloatArray:
-        """Eq. 5.8's feedback part: the follower's external joint torque, 1:1 (the leader adds its damping)."""
-        return self.force_scale * np.asarray(tau_ext_f, dtype=float)
+    def feedback(self, tau_ext_f: FloatArray, dt: float = 0.0) -> FloatArray:
+        """Eq. 5.8's feedback part: the follower's external joint torque, 1:1 (the leader adds its damping),
+        low-passed at ``feedback_cutoff_hz`` when ``dt`` > 0 — a measured external torque is a filtered signal, and
+        unfiltered 1:1 feedback through a stiff contact (a seated socket) makes the sampled bilateral loop
+        oscillate."""
+        tau = self.force_scale * np.asarray(tau_ext_f, dtype=float)
+        if dt <= 0.0 or self.feedback_cutoff_hz <= 0.0 or self._tau_fb is None:
+            self._tau_fb = tau
+            return tau
+        a = dt / (dt + 1.0 / (2.0 * np.pi * self.feedback_cutoff_hz))
+        self._tau_fb = self._tau_fb + a * (tau - self._tau_fb)
+        return self._tau_fb.copy()
 
 
 def cap_spring_force(J: FloatArray, K_q: FloatArray, q: FloatArray, q_ref: FloatArray, cap_n: float) -> FloatArray:

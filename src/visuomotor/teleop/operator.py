@@ -19,7 +19,9 @@ The model is built from textbook human-motor-control regularities, not fitted to
   perception follows Weber's law (``force_weber`` of the felt force, at least ``force_jnd_n``); the hand
   pushes at up to ``press_speed_m_s`` (slave side), proportionally to the relative felt-force error.
 * **Hand on a leader arm.** A hand guiding the leader is a spring–damper on its flange (``hand_stiffness_n_m``,
-  ``hand_rot_stiffness``), pulling it toward where the hand means to be; the leader's damping and feedback resist.
+  ``hand_rot_stiffness``; ``hand_damping``, ``hand_rot_damping`` — a human arm's stiffness is a few hundred N/m
+  and its damping a few tens of N·s/m), pulling it toward where the hand means to be; the leader's damping and
+  the feedback resist.
 
 Stages (built by :mod:`visuomotor.teleop.tasks`): :class:`Reach` a pose within tolerances, :class:`Press` along
 an axis with a target force until a condition holds (with the tool button held or not), :class:`Button`
@@ -62,15 +64,18 @@ class OperatorModel(BaseModel):
     press_speed_m_s: float = Field(0.004, gt=0, le=0.1)  # (slave) pressing speed at a 100 % felt-force error
     hand_stiffness_n_m: float = Field(400.0, gt=0, le=5000)
     hand_rot_stiffness: float = Field(6.0, gt=0, le=200)  # N·m/rad
+    hand_damping: float = Field(20.0, ge=0, le=500)  # N·s/m: the arm holding the leader (ζ ≈ 0.3 with ~2 kg)
+    hand_rot_damping: float = Field(0.3, ge=0, le=20)  # N·m·s/rad
     max_hand_force_n: float = Field(60.0, gt=0, le=300)
     max_hand_speed_m_s: float = Field(0.25, gt=0, le=3)  # peak hand speed guiding an arm (or the slave's, scaled)
 
 
 @dataclass
 class Reach:
-    """Bring the TCP to ``goal`` (4×4, world) within ``tol_m`` / ``tol_rad`` (as the operator perceives it)."""
+    """Bring the TCP to ``goal`` (4×4, world) within ``tol_m`` / ``tol_rad`` (as the operator perceives it);
+    ``goal`` may be a function of the TCP pose when the stage starts (a move relative to where the tool is)."""
 
-    goal: FloatArray
+    goal: FloatArray | Callable[[FloatArray], FloatArray]
     tol_m: float
     tol_rad: float
     phase: str = "coarse"
@@ -92,6 +97,8 @@ class Press:
     max_s: float = 30.0
     tool_after_s: float = 0.0  # press the tool button only once the felt force is reached and held this long
     goal: FloatArray | None = None  # a pose whose position across the axis the operator keeps correcting toward
+    retry_s: float = 0.0  # with the tool on this long and ``until`` still false: tool off, press again (0: never)
+    max_force_n: float = 25.0  # the hardest a retry presses (slave side)
 
 
 @dataclass
@@ -164,8 +171,8 @@ class SimulatedOperator:
             self.phase_time_s[st.phase] = self.phase_time_s.get(st.phase, 0.0) + session.cell.t - t0
 
     # ---------------------------------------------------------------------------------------------- ticks
-    def _tick(self, push_n: FloatArray | None = None) -> None:
-        """One control tick: the hand (plus tremor, plus a push along an axis on a leader) moves the device."""
+    def _tick(self) -> None:
+        """One control tick: the hand (plus tremor) moves the device."""
         s = self.session
         dev = s.device
         tr = self._tremor()
@@ -174,7 +181,7 @@ class SimulatedOperator:
             T[:3, 3] = T[:3, 3] + tr
             dev.hand_pose = T
         else:
-            self._guide_leader(dev, tr, push_n)
+            self._guide_leader(dev, tr)
         dev.buttons["tool"] = self._tool
         s.tick()
         if s.failure is not None:
@@ -193,19 +200,15 @@ class SimulatedOperator:
         return (m.tremor_m * np.sin(2 * math.pi * m.tremor_hz * t + self._tremor_phase)
                 + self.rng.normal(0.0, 0.3 * m.tremor_m, 3))
 
-    def _guide_leader(self, dev: LeaderArm, tremor: FloatArray, push_n: FloatArray | None = None) -> None:
+    def _guide_leader(self, dev: LeaderArm, tremor: FloatArray) -> None:
+        """Hold the leader's flange where the hand means to be (the session integrates the hand's spring–damper
+        at the physics rate)."""
         m = self.model
-        wMt, _ = dev.tcp()
-        H = self._hand
-        f = m.hand_stiffness_n_m * (H[:3, 3] + tremor - wMt[:3, 3])
-        if push_n is not None:
-            f = f + push_n
-        n = float(np.linalg.norm(f))
-        if n > m.max_hand_force_n:
-            f *= m.max_hand_force_n / n
-        tq = m.hand_rot_stiffness * thetau_from_rotation(H[:3, :3] @ wMt[:3, :3].T)
-        for _ in range(self.session.steps_per_tick):
-            dev.guide(np.concatenate([f, tq]), self.session.cell.dt)
+        H = np.array(self._hand, dtype=float)
+        H[:3, 3] = H[:3, 3] + tremor
+        dev.hand_pose = H
+        dev.hand_gains = (m.hand_stiffness_n_m, m.hand_rot_stiffness, m.hand_damping, m.hand_rot_damping,
+                          m.max_hand_force_n)
 
     # --------------------------------------------------------------------------------------------- stages
     def _perceived_error(self, goal: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -219,6 +222,8 @@ class SimulatedOperator:
     def _reach(self, st: Reach) -> None:
         m = self.model
         self._tool = st.tool
+        if callable(st.goal):
+            st = Reach(st.goal(self.session.tcp()), st.tol_m, st.tol_rad, st.phase, st.tool, st.max_s)
         t_end = self.session.cell.t + st.max_s
         while True:
             dp, dr = self._perceived_error(st.goal)
@@ -334,6 +339,7 @@ class SimulatedOperator:
         lat_rate = np.zeros(3)  # the hand's sideways correction speed (slave axes, m/s) from the last look
         next_look = t0
         self._tool = st.tool and st.tool_after_s <= 0
+        tool_on_at = t0
         while not st.until():
             if s.cell.t - t0 > st.max_s:
                 raise StageFailed("misaligned" if st.tool else "contact_not_found",
@@ -348,25 +354,26 @@ class SimulatedOperator:
             if reached_at is None and abs(err) < 0.15 * target:
                 reached_at = s.cell.t
             if st.tool and reached_at is not None and s.cell.t - reached_at >= st.tool_after_s:
+                if not self._tool:
+                    tool_on_at = s.cell.t
                 self._tool = True
+                if st.retry_s > 0 and s.cell.t - tool_on_at > st.retry_s:
+                    # it did not take: let go, press harder (up to the force cap), try again
+                    self._tool, reached_at = False, None
+                    target = min(1.4 * target, st.max_force_n * (float(s.mapping.force_gain) if haptic else 1.0))
+            # the hand advances along the axis at a speed set by the felt-force error (a person presses slowly and
+            # harder while the push feels too light) and keeps correcting the sideways position it sees
+            v = float(np.clip(m.press_speed_m_s * err / max(target, 1e-6), -m.press_speed_m_s, m.press_speed_m_s))
+            H = np.array(self._hand, dtype=float)
             if haptic:
-                v = float(np.clip(m.press_speed_m_s * err / max(target, 1e-6), -m.press_speed_m_s, m.press_speed_m_s))
-                d_dev = s.mapping.master_delta_for((axis * v + lat_rate) * s.dt)
-                H = np.array(self._hand, dtype=float)
-                H[:3, 3] = dev.clip(H[:3, 3] + d_dev)
+                H[:3, 3] = dev.clip(H[:3, 3] + s.mapping.master_delta_for((axis * v + lat_rate) * s.dt))
+                self._hand = H
                 if not dev.inside(H[:3, 3], 0.002):
                     self._clutch_recentre()
-                    H = np.array(self._hand, dtype=float)
-                self._hand = H
-                self._tick()
             else:
-                # the hand pushes the leader with the force it means and holds (corrects) the sideways position
-                push = axis * float(np.clip(st.force_n + 0.5 * err, 0.0, m.max_hand_force_n))
-                wMt, _ = s.device.tcp()
-                H = np.array(self._hand, dtype=float)
-                H[:3, 3] = P @ wMt[:3, 3] + (np.eye(3) - P) @ (H[:3, 3] + lat_rate * s.dt)
+                H[:3, 3] = H[:3, 3] + (axis * v + lat_rate) * s.dt  # the hand spring presses the leader
                 self._hand = H
-                self._tick(push)
+            self._tick()
         self._tool = st.tool
 
     def _button(self, st: Button) -> None:

@@ -16,6 +16,8 @@ Every control tick (``control_hz``, default 100 Hz; the cell integrates at 500 H
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from visuomotor._jit import jit
 from visuomotor.sim.mjarm import JointImpedance
 from visuomotor.spatial import thetau_from_rotation
 from visuomotor.teleop.devices import Device, LeaderArm
@@ -40,20 +43,25 @@ class SessionConfig(BaseModel):
     record: bool = True
 
 
-def _quat_wxyz(R: FloatArray) -> FloatArray:
-    w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
-    x = np.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0
-    y = np.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0
-    z = np.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0
-    x = np.copysign(x, R[2, 1] - R[1, 2])
-    y = np.copysign(y, R[0, 2] - R[2, 0])
-    z = np.copysign(z, R[1, 0] - R[0, 1])
-    return np.array([w, x, y, z])
+@jit
+def _pose7(T: FloatArray) -> FloatArray:
+    R = T[:3, :3]
+    out = np.empty(7)
+    out[:3] = T[:3, 3]
+    w = math.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
+    x = math.sqrt(max(0.0, 1.0 + R[0, 0] - R[1, 1] - R[2, 2])) / 2.0
+    y = math.sqrt(max(0.0, 1.0 - R[0, 0] + R[1, 1] - R[2, 2])) / 2.0
+    z = math.sqrt(max(0.0, 1.0 - R[0, 0] - R[1, 1] + R[2, 2])) / 2.0
+    out[3] = w
+    out[4] = math.copysign(x, R[2, 1] - R[1, 2])
+    out[5] = math.copysign(y, R[0, 2] - R[2, 0])
+    out[6] = math.copysign(z, R[1, 0] - R[0, 1])
+    return out
 
 
 def pose7(T: FloatArray) -> FloatArray:
     """Position (m) + unit quaternion (w, x, y, z) of a 4×4 pose."""
-    return np.concatenate([T[:3, 3], _quat_wxyz(T[:3, :3])])
+    return _pose7(np.ascontiguousarray(T, dtype=float))
 
 
 @dataclass
@@ -73,7 +81,10 @@ class TeleopSession:
     felt_n: FloatArray = field(default_factory=lambda: np.zeros(3))
     recorder: Any = None
     part: str | None = None  # the component the task handles (load compensation of a gripper grasp)
+    tick_wall_s: float = 0.0  # wall time spent in ticks (control, physics, feedback, recording)
+    record_wall_s: float = 0.0  # of which recording
     _tool_was: bool = False
+    _payload_of: str | None = None
     _carry_armed: bool = False
 
     def __post_init__(self) -> None:
@@ -95,6 +106,10 @@ class TeleopSession:
         elif isinstance(self.mapping, JointMirrorMapper):
             if not isinstance(self.device, LeaderArm):
                 raise ValueError("joint mirroring needs a leader arm as the master device")
+            if self.mapping.critical_damping:
+                # franka_ros' damping gains are tuned to the real Panda's inertia: for the simulated arm the follower
+                # is made critically damped per joint at its current configuration, d_i = 2 √(K_i M_ii)
+                self.mapping.d_gains = 2.0 * np.sqrt(np.asarray(self.mapping.p_gains) * self._joint_inertia())
             a.joint = JointImpedance(np.asarray(self.mapping.p_gains), np.asarray(self.mapping.d_gains),
                                      a.joint.guard)
             a.mode = "joint"
@@ -108,50 +123,84 @@ class TeleopSession:
             from visuomotor.teleop.recording import Recorder
 
             n = a.mj.n
+            pose7(np.eye(4))  # compile before the first tick
             adim = 7 if isinstance(self.mapping, CartesianDeltaMapper) else n
             ddim = self.device.read(self.cell.t).vector().size
-            self.recorder = Recorder({"time_s": (), "q": (n,), "qd": (n,), "tcp_pose": (7,), "action": (adim,),
+            # the TCP pose is derived from q when the episode is closed (forward kinematics, outside the loop)
+            self.recorder = Recorder({"time_s": (), "q": (n,), "qd": (n,), "action": (adim,),
                                       "wrench": (6,), "device": (ddim,), "buttons": (4,), "phase": ()},
                                      dtypes={"buttons": np.bool_, "phase": np.int8})
 
     # ------------------------------------------------------------------------------------------------ tick
     def tick(self) -> None:
+        t_start = time.perf_counter()
         cell, a = self.cell, self.arm
         st = self.device.read(cell.t)
-        w = cell.wrench_ext(self.arm_id)
-        f = w[:3]
-        fn = float(np.linalg.norm(f))
+        self._tool(st.pressed("tool"))
+        self._declare_payload()
         if isinstance(self.mapping, CartesianDeltaMapper):
             a.wMt_ref = self.mapping.reference(st, a.wMt_ref, self.dt)
             action = pose7(a.wMt_ref)
-        else:
-            q_ref, qd_ref = self.mapping.reference(st, a.mj.q, self.dt, fn)
-            wMt, J = a.mj.tcp_state()
-            q_capped = cap_spring_force(J, a.joint.stiffness, a.mj.q, q_ref, self.cap_n)
-            a.q_ref, a.qd_ref = q_capped, qd_ref if q_capped is q_ref else np.zeros_like(qd_ref)
-            action = q_capped
-        self._tool(st.pressed("tool"))
-        self._declare_payload()
-        cell.step(self.steps_per_tick)
-        self.ticks += 1
-        # force feedback
-        w = cell.wrench_ext(self.arm_id)
-        if isinstance(self.mapping, CartesianDeltaMapper):
+            cell.step(self.steps_per_tick)
+            w = cell.wrench_ext(self.arm_id)
             self.felt_n = self.device.render_force(self.mapping.feedback(w[:3]))
         else:
-            _, J = a.mj.tcp_state()
+            # the bilateral loop runs at the physics rate (franka_ros' teleoperation runs at 1 kHz): a sampled
+            # loop at the operator's 100 Hz oscillates through a stiff contact
             leader: LeaderArm = self.device  # type: ignore[assignment]
-            leader.damping = self.mapping.leader_damping(float(np.linalg.norm(w[:3])))
-            tau = leader.render_torque(self.mapping.feedback(J[:3].T @ w[:3]))
+            for _ in range(self.steps_per_tick):
+                w = cell.wrench_ext(self.arm_id)
+                fn = float(np.linalg.norm(w[:3]))
+                _, J = a.mj.tcp_state()
+                leader.damping = self.mapping.leader_damping(fn, cell.dt)
+                leader.render_torque(self.mapping.feedback(J[:3].T @ w[:3], cell.dt))
+                leader.hand_step(cell.dt)
+                q_ref, qd_ref = self.mapping.reference(leader.read(cell.t), a.mj.q, cell.dt, fn)
+                # in contact (over the mapping's contact threshold) the joint spring may not push harder than the
+                # cap; in free space the follower tracks at full stiffness (a heavy arm needs it to keep up)
+                q_capped = cap_spring_force(J, a.joint.stiffness, a.mj.q, q_ref, self.cap_n) \
+                    if fn > self.mapping.contact_n else q_ref
+                a.q_ref, a.qd_ref = q_capped, qd_ref if q_capped is q_ref else np.zeros_like(qd_ref)
+                cell.step(1)
+            action = a.q_ref.copy()
+            w = cell.wrench_ext(self.arm_id)
             _, Jl = leader.tcp()
-            self.felt_n = np.linalg.lstsq(Jl[:3].T, tau, rcond=None)[0]
+            self.felt_n = np.linalg.lstsq(Jl[:3].T, leader.tau_fb, rcond=None)[0]
+        self.ticks += 1
+        if self._payload_of is not None and self._lost_grip():
+            self.fail("grasp_lost", f"{self._payload_of} came off the tool outside the bin")
         truth = cell.monitor.peak_force_n.get(self.arm_id, 0.0)
         self.peak_force_n = max(self.peak_force_n, truth)
         if self.failure is None and truth > self.config.force_limit_n:
             self.fail("force_limit", f"wrist force {truth:.1f} N over the {self.config.force_limit_n:.0f} N limit")
         if self.recorder is not None:
-            self.recorder.record(time_s=cell.t, q=a.mj.q, qd=a.mj.qd, tcp_pose=pose7(a.mj.wMt()), action=action,
+            t_rec = time.perf_counter()
+            self.recorder.record(time_s=cell.t, q=a.mj.q, qd=a.mj.qd, action=action,
                                  wrench=w, device=st.vector(), buttons=st.button_vector(), phase=self.phase)
+            self.record_wall_s += time.perf_counter() - t_rec
+        self.tick_wall_s += time.perf_counter() - t_start
+
+    def _joint_inertia(self) -> FloatArray:
+        """Diagonal of the arm's joint-space inertia (with rotor armature and the tool), kg·m²."""
+        import mujoco
+
+        m, d = self.cell.model, self.cell.data
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        idx = self.arm.mj.dof_idx
+        return np.diag(M)[idx].copy()
+
+    def _lost_grip(self) -> bool:
+        """The held part fell although the operator still holds the tool button (the seal broke, the fingers
+        slipped)."""
+        tool, kind = self.arm.tool, self.arm.tool_kind
+        if not self._tool_was:
+            return False
+        if kind == "suction":
+            return tool.held is None
+        if kind == "gripper":
+            return tool.grip_force_n(self.cell.data) <= 0.0 or tool.opening(self.cell.data) < 0.002
+        return False
 
     def _declare_payload(self) -> None:
         """The slave's load compensation (as Franka's "set load"): the mass of a part the tool holds — a part
@@ -162,8 +211,18 @@ class TeleopSession:
             held = tool.held
         elif kind == "gripper" and tool.command == "close" and tool.grip_force_n(self.cell.data) > 0.0:
             held = self.part
-        m = comps[held].mass_kg if held in comps else 0.0
-        self.arm.mj.payload_mass = m
+        mj = self.arm.mj
+        if held not in comps:
+            mj.payload_mass = 0.0
+            self._payload_of = None
+            return
+        if self._payload_of != held:  # declared once, at the grasp: mass and centre of mass in the flange frame
+            from visuomotor.spatial import inverse
+
+            com_t = inverse(mj.wMt()) @ np.append(self.cell.body_pose(held)[:3, 3], 1.0)
+            mj.payload_com_f = (mj.fMt @ com_t)[:3]
+            mj.payload_mass = comps[held].mass_kg
+            self._payload_of = held
 
     def fail(self, reason: str, message: str = "") -> None:
         if self.failure is None:
@@ -210,6 +269,13 @@ class TeleopSession:
                 float(np.linalg.norm(thetau_from_rotation(goal[:3, :3] @ T[:3, :3].T))))
 
     def episode(self, **meta: Any) -> Any:
+        """The recorded episode (:class:`~visuomotor.teleop.recording.TeleopEpisode`), with ``tcp_pose`` computed
+        from the recorded joints."""
         if self.recorder is None:
             return None
-        return self.recorder.episode(**meta)
+        from visuomotor.teleop.recording import TeleopEpisode
+
+        arrays = self.recorder.arrays()
+        mj = self.arm.mj
+        tcp = np.array([pose7(mj.frames(q)[-1] @ mj.fMt) for q in arrays["q"]]).reshape(-1, 7)
+        return TeleopEpisode({**arrays, "tcp_pose": tcp}, **meta)

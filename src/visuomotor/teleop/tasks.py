@@ -145,7 +145,7 @@ def stages_for(cell: Any, arm: Any, task: str, target: str) -> list[Any]:
         wMo[:3, 3] = cell.data.xpos[th.body]
         tool = arm.tool
         z = tool_pose_facing(wMo, 0.0)[:3, 2]
-        bin_spec = setup.bins_of(pack.fasteners[target].bin)[0]
+        bin_spec = _nearest_bin(setup, pack.fasteners[target].bin, arm)
         over_bin = over_pose(bin_spec.pose.matrix()[:3, 3], bin_spec.size_m[2] + 0.25)
         return [
             Reach(tool_pose_facing(wMo, 0.06), 0.01, 0.08, "coarse"),
@@ -153,27 +153,34 @@ def stages_for(cell: Any, arm: Any, task: str, target: str) -> list[Any]:
             Press(z, 8.0, lambda: tool.carrying is not None, tool=True, phase="action", max_s=60.0,
                   goal=tool_pose_facing(wMo, 0.0)),
             Button(False, 0.3, "place"),
+            # first straight out along the tool's own axis (turning with the shank in the hole would jam it)
+            Reach(lambda T: _along_axis(T, -0.03), 0.006, 0.05, "place"),
             Reach(tool_pose_facing(wMo, 0.10), 0.02, 0.15, "place"),
-            Reach(over_bin, 0.03, 0.3, "place"),
+            *_carry(setup, tool_pose_facing(wMo, 0.10), over_bin, 0.05, False),
             Button(True, 0.6, "place", until=lambda: tool.carrying is None),
             Button(False, 0.5, "place"),
         ]
     c = pack.components[target]
     wMo = _part_pose(cell, target)
     top = _top_point(cell, c, wMo)
-    bin_spec = setup.bins_of(c.bin)[0]
+    bin_spec = _nearest_bin(setup, c.bin, arm)
     over_bin = over_pose(bin_spec.pose.matrix()[:3, 3], bin_spec.size_m[2] + 0.15 + _height(c))
     yaw = _yaw_along(c, wMo, arm.tool_kind)
     if arm.tool_kind == "suction":
         z = np.array([0.0, 0.0, -1.0])
         tool = arm.tool
+
+        def sealed_well() -> bool:  # the vacuum gauge: at least half the cups sealed (holding ≥ 2× a module)
+            return tool.held is not None and tool.vacuum_kpa(cell.t) >= 0.5 * tool.spec.vacuum_kpa
+
         return [
             Reach(over_pose(top, 0.08, yaw), 0.01, 0.08, "coarse"),
-            Reach(over_pose(top, 0.006, yaw), 0.003, 0.03, "fine"),
-            Press(z, 10.0, lambda: tool.held is not None, tool=True, tool_after_s=0.5, phase="action",
-                  max_s=20.0, goal=over_pose(top, 0.0, yaw)),
+            # cups need the face square to them: the operator aligns the orientation finely before touching
+            Reach(over_pose(top, 0.006, yaw), 0.003, 0.015, "fine"),
+            Press(z, 10.0, sealed_well, tool=True, tool_after_s=0.5, phase="action", max_s=30.0,
+                  goal=over_pose(top, 0.0, yaw), retry_s=1.0),
             Reach(over_pose(top, 0.15, yaw), 0.02, 0.1, "place", tool=True),
-            Reach(over_bin, 0.04, 0.3, "place", tool=True),
+            *_carry(setup, over_pose(top, 0.15, yaw), over_bin, _height(c), True),
             Button(False, 1.0, "place"),
         ]
     # gripper: fingers across the narrow side, below the top face
@@ -187,6 +194,32 @@ def stages_for(cell: Any, arm: Any, task: str, target: str) -> list[Any]:
         Reach(over_bin, 0.04, 0.3, "place", tool=True),
         Button(False, 1.0, "place"),
     ]
+
+
+def _carry(setup: Any, start: np.ndarray, goal: np.ndarray, hanging_m: float, tool: bool) -> list[Any]:
+    """The way a person carries something across the cell: straight up to the set-up's carrying height (what
+    hangs under the tool included), across at that height, down to ``goal``."""
+    z = max(setup.safe_height_m + hanging_m, start[2, 3], goal[2, 3])
+    up, across = start.copy(), goal.copy()
+    up[2, 3], across[2, 3] = z, z
+    return [Reach(up, 0.03, 0.2, "place", tool=tool), Reach(across, 0.04, 0.3, "place", tool=tool),
+            Reach(goal, 0.04, 0.3, "place", tool=tool)]
+
+
+def _along_axis(wMt: np.ndarray, d_m: float) -> np.ndarray:
+    """The TCP pose moved by ``d_m`` along its own z axis (negative: back out), orientation kept."""
+    T = wMt.copy()
+    T[:3, 3] += d_m * wMt[:3, 2]
+    return T
+
+
+def _nearest_bin(setup: Any, category: str, arm: Any) -> Any:
+    """The bin of ``category`` nearest to the arm's base (the one its operator carries to)."""
+    bins = setup.bins_of(category)
+    if not bins:
+        raise TeleopError(f"set-up {setup.name} has no {category} bin")
+    base = arm.mj.robot.base[:2, 3]
+    return min(bins, key=lambda b: float(np.linalg.norm(np.array(b.pose.pos_m[:2]) - base)))
 
 
 def _height(c: Any) -> float:
@@ -261,4 +294,6 @@ def run_teleop_task(cfg: TeleopTaskConfig) -> TeleopResult:
         if cfg.record else None
     return TeleopResult(cfg, success, reason, message, cell.t - t0, dict(op.phase_time_s), session.peak_force_n,
                         op.clutches, op.submovements, time.perf_counter() - w0, ep,
-                        {"arm": arm.id, "real_time_factor": cell.real_time_factor()})
+                        {"arm": arm.id, "real_time_factor": cell.real_time_factor(), "ticks": session.ticks,
+                         "tick_wall_s": session.tick_wall_s, "record_wall_s": session.record_wall_s,
+                         "recording_share": session.record_wall_s / session.tick_wall_s if session.tick_wall_s else None})
