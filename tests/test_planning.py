@@ -283,3 +283,10 @@ def test_end_to_end_two_module_stack_in_the_cell(tmp_path):
     att = [r for r in _log(tmp_path) if r["type"] == "attempt" and r["executor"] == "auto"]
     assert att and all(r["peak_force_n"] <= 40.0 or r["outcome"] == "failure" for r in att)
     assert np.isfinite(s["makespan_s"]) and s["makespan_s"] > 0
+    # the simulated person teleoperates a handed-over At/S-At task in the cell (the arm's tool, the run's state)
+    # before working by hand; an M step is done by hand
+    takeovers = [r for r in _log(tmp_path) if r["type"] == "attempt" and r["executor"] == "teleop"
+                 and r.get("handed_over_after")]
+    assert takeovers and all("teleoperat" in r["note"] for r in takeovers if r["target"] != "stack_lh.frame")
+    manual = [r for r in _log(tmp_path) if r["type"] == "attempt" and r["level"] == "M"]
+    assert manual and all(r["note"] == "by hand" for r in manual)

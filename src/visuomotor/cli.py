@@ -714,7 +714,7 @@ def _disassemble_config(args: argparse.Namespace):  # type: ignore[no-untyped-de
     from visuomotor.disassembly.outcome import SkillError
     from visuomotor.disassembly.pack import PackError, load_pack
     from visuomotor.disassembly.setups import load_setup
-    from visuomotor.planning.operator import OPERATORS
+    from visuomotor.planning.operator import OPERATOR_NAMES
     from visuomotor.planning.plan import PlanError
     from visuomotor.planning.run import DisassembleConfig, parse_fault_spec, resolve_setup, resolve_stacks
 
@@ -726,8 +726,8 @@ def _disassemble_config(args: argparse.Namespace):  # type: ignore[no-untyped-de
         stacks = resolve_stacks(list(pack.stacks), _split_list(args.stack))  # the pack's ids: resume compares them
         setup = resolve_setup(args.setup)
         load_setup(setup)
-        if args.operator not in OPERATORS:
-            raise PlanError(f"unknown operator {args.operator!r}; valid operators: {', '.join(OPERATORS)}")
+        if args.operator not in OPERATOR_NAMES:
+            raise PlanError(f"unknown operator {args.operator!r}; valid operators: {', '.join(OPERATOR_NAMES)}")
         try:
             faults = parse_fault_spec(args.faults)
         except ValueError as exc:
@@ -781,6 +781,29 @@ def _plan_only(cfg, out: Path) -> int:  # type: ignore[no-untyped-def]
     return 0
 
 
+def _cmd_console(args: argparse.Namespace) -> int:
+    from visuomotor.console.app import serve
+    from visuomotor.console.live import LiveCell
+    from visuomotor.disassembly.pack import PackError
+    from visuomotor.teleop.tasks import TeleopError
+
+    try:
+        w, h = (int(x) for x in args.size.lower().split("x"))
+        live = LiveCell(pack=args.pack, setup=args.setup, task=args.task, target=args.target, seed=args.seed,
+                        size=(w, h), fps=args.fps)
+        server = serve(live, host=args.host, port=args.port)
+    except (TeleopError, PackError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    live.start()
+    print(f"operator console on http://{args.host}:{args.port}/ ({live.arm.id} on {live.target}); Ctrl-C stops it")
+    try:
+        server.run()
+    finally:
+        live.stop()
+    return 0
+
+
 def _cmd_teleop(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
@@ -831,8 +854,13 @@ def _cmd_disassemble(args: argparse.Namespace) -> int:
             return _plan_only(cfg, out)
         from visuomotor.planning.run import disassemble
 
+        op = None
+        if cfg.operator == "console":
+            from visuomotor.console.operator import ConsoleOperator
+
+            op = ConsoleOperator(port=args.port)
         summary = disassemble(cfg, out, resume=args.resume, progress=lambda m: print(m, flush=True),
-                              report=not args.no_report)
+                              report=not args.no_report, operator=op)
     except bad as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -1042,7 +1070,10 @@ def build_parser() -> argparse.ArgumentParser:
     pda.add_argument("--setup", default="setup1", help="cell set-up: 1, 3, setup1, setup3 or a file (default setup1)")
     pda.add_argument("--faults", default=None,
                      help="faults per attempt: 'all:0.1' (every fault) or e.g. 'seized_bolt:0.2,pose_error:0.1'")
-    pda.add_argument("--operator", default="simulated", help="simulated (default) or prompt (asks at the terminal)")
+    pda.add_argument("--operator", default="simulated", help="simulated (default: the simulated person "
+                     "teleoperates the arm, or works by hand), prompt (asks at the terminal) or console (the web "
+                     "console on --port flags each step; done/abort there)")
+    pda.add_argument("--port", type=int, default=8765, help="the console operator's port (default 8765)")
     pda.add_argument("--seed", type=int, default=0, help="seeds the pack placement, faults and the operator")
     pda.add_argument("--retries", type=int, default=2,
                      help="automatic attempts before the operator takes over (default 2)")
@@ -1056,6 +1087,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help="write DIR/plan.json, print the planned makespan and planning time, and exit")
     pda.add_argument("--no-report", action="store_true", help="skip report.html/.md and the figures")
     pda.set_defaults(func=_cmd_disassemble)
+
+    pco = sub.add_parser("console", help="the operator console: a web page with the cell's views, the plan, "
+                         "force/torque and takeover controls", description=(
+        "Serves http://HOST:PORT/ (127.0.0.1 by default): two fixed camera views and the eye-in-hand view "
+        "streamed from the simulation, the flagged step with its level, live force/torque, and takeover controls "
+        "(keyboard, the browser Gamepad API, a clutch, done/abort). The cell is in the state of the task's "
+        "target, the teleoperated arm is the one with the task's tool."))
+    pco.add_argument("--pack", default="leaf2011")
+    pco.add_argument("--setup", default="setup1")
+    pco.add_argument("--task", default="unbolt", help="unbolt | remove_part | sort (default unbolt)")
+    pco.add_argument("--target", default=None, help="pack item id (default: the cell benchmark's first target)")
+    pco.add_argument("--seed", type=int, default=0)
+    pco.add_argument("--host", default="127.0.0.1")
+    pco.add_argument("--port", type=int, default=8765)
+    pco.add_argument("--fps", type=float, default=20.0, help="frames per second per view (default 20)")
+    pco.add_argument("--size", default="640x480", help="view size WxH (default 640x480)")
+    pco.set_defaults(func=_cmd_console)
 
     pte = sub.add_parser("teleop", help="one teleoperated task by the simulated operator (thesis §5.5)",
                          description=(

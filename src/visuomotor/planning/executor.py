@@ -130,6 +130,7 @@ class Execution:
         self.replans: list[dict[str, Any]] = []
         #: runs one skill in the cell (:func:`visuomotor.disassembly.trial.run_task`; tests may script it)
         self.runner = runner or run_task
+        operator.bind(self)
 
     # -------------------------------------------------------------------------------------------- outputs
     def log(self, record: dict[str, Any]) -> None:

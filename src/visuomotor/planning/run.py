@@ -30,7 +30,7 @@ from visuomotor.io import write_json_atomic
 from visuomotor.planning import pddl
 from visuomotor.planning.allocation import OPERATOR, arm_infos, candidates
 from visuomotor.planning.executor import Execution, SceneState, execute
-from visuomotor.planning.operator import OPERATORS, Operator
+from visuomotor.planning.operator import OPERATOR_NAMES, OPERATORS, Operator
 from visuomotor.planning.plan import Plan, PlanError, build_plan
 from visuomotor.planning.schedule import Slot, allocate, check_precedence, list_schedule, single_arm_schedule
 from visuomotor.planning.templates import load_templates
@@ -105,8 +105,8 @@ def prepare(cfg: DisassembleConfig) -> dict[str, Any]:
     """Pack, set-up, plan, candidates, allocation, schedules and the symbolic cross-check (no execution)."""
     pack = load_pack(cfg.pack, cfg.pack_params)
     setup = jittered_setup(load_setup(resolve_setup(cfg.setup)), np.random.default_rng([cfg.seed, 7]))
-    if cfg.operator not in OPERATORS:
-        raise PlanError(f"unknown operator {cfg.operator!r}; valid operators: {', '.join(OPERATORS)}")
+    if cfg.operator not in OPERATOR_NAMES:
+        raise PlanError(f"unknown operator {cfg.operator!r}; valid operators: {', '.join(OPERATOR_NAMES)}")
     t0 = time.perf_counter()
     plan = build_plan(pack, resolve_stacks(list(pack.stacks), cfg.stacks) or None, cfg.goal,
                       load_templates(cfg.templates))
@@ -164,6 +164,9 @@ def disassemble(cfg: DisassembleConfig, out: str | Path | None, resume: bool = F
             write_json_atomic(outp / "config.json", cfg.model_dump())
             write_json_atomic(outp / "plan.json", plan_json(plan, prep))
             state.save(state_path)  # type: ignore[arg-type]
+    if operator is None and cfg.operator not in OPERATORS:
+        raise PlanError(f"the {cfg.operator!r} operator is started by the command line "
+                        f"(visuomotor disassemble --operator {cfg.operator}); pass it as operator=")
     op = operator or OPERATORS[cfg.operator]()
     ex = Execution(pack, setup, plan, state, op, cfg.faults, cfg.seed, outp, retries=cfg.retries,
                    replan=cfg.replan, engine=cfg.engine, stop_after=stop_after, progress=progress,

@@ -54,6 +54,7 @@ class TeleopTaskConfig(BaseModel):
     pos_scale: float = Field(3.0, gt=0, le=20)  # Cartesian mapping: slave m per stylus m
     rot_scale: float = Field(1.0, ge=0, le=5)
     force_preset: str = "thesis"
+    bin_category: str | None = None  # sort: the bin the test decided (default: the part's bin)
     time_budget_s: float = Field(600.0, gt=0, le=7200)
     record: bool = True
     operator: OperatorModel = Field(default_factory=OperatorModel)
@@ -104,14 +105,16 @@ def _arm_for(cell: Any, kinds: tuple[str, ...]) -> Any:
     raise TeleopError(f"set-up {cell.setup.name} has no arm with a {' or '.join(kinds)}")
 
 
-def build_cell(cfg: TeleopTaskConfig) -> tuple[Any, str, str]:
-    """The cell for a task (the target's prerequisites removed; a sorted module on the staging fixture), the
-    target and the skill the referee judges it as."""
+def build_cell(cfg: TeleopTaskConfig, video_size: tuple[int, int] = (480, 360), state: Any = None,
+               pack_model: Any = None, setup_spec: Any = None) -> tuple[Any, str, str]:
+    """The cell for a task, the target and the skill the referee judges it as. By default the target's
+    prerequisites are removed (a sorted module lies on the staging fixture); a disassembly run passes its own
+    ``state`` (:class:`~visuomotor.disassembly.scene.CellState`), pack model and (jittered) set-up."""
     from visuomotor.disassembly.cell import Cell
     from visuomotor.disassembly.trial import TrialConfig, initial_state
 
-    pack = load_pack(cfg.pack)
-    setup = load_setup(cfg.setup)
+    pack = pack_model if pack_model is not None else load_pack(cfg.pack)
+    setup = setup_spec if setup_spec is not None else load_setup(cfg.setup)
     target = cfg.target or default_target(pack, cfg.task)
     try:
         pack.get(target)
@@ -122,9 +125,14 @@ def build_cell(cfg: TeleopTaskConfig) -> tuple[Any, str, str]:
         raise TeleopError(f"unbolt needs a threaded fastener; {target!r} is not one")
     if skill in ("remove_part", "sort") and target not in pack.components:
         raise TeleopError(f"{skill} needs a component; {target!r} is not one")
-    rng = np.random.default_rng(cfg.seed)
-    state, active = initial_state(pack, setup, skill, target, rng, TrialConfig(skill=skill))
-    cell = Cell(pack, setup, state, active, seed=cfg.seed, force_limit_n=40.0)
+    if skill in ("remove_part", "sort") and pack.components[target].grasp not in ("suction", "gripper"):
+        raise TeleopError(f"{target} has no robot grasp (grasp: {pack.components[target].grasp}): it comes out by hand")
+    if state is None:
+        rng = np.random.default_rng(cfg.seed)
+        state, active = initial_state(pack, setup, skill, target, rng, TrialConfig(skill=skill))
+    else:
+        active = [target]
+    cell = Cell(pack, setup, state, active, seed=cfg.seed, force_limit_n=40.0, video_size=video_size)
     from visuomotor.disassembly.electrical import module_states
 
     cell.module_states = module_states(pack, cfg.seed)
@@ -135,7 +143,7 @@ def _part_pose(cell: Any, target: str) -> np.ndarray:
     return cell.body_pose(target)
 
 
-def stages_for(cell: Any, arm: Any, task: str, target: str) -> list[Any]:
+def stages_for(cell: Any, arm: Any, task: str, target: str, bin_category: str | None = None) -> list[Any]:
     """The operator's stages for ``task`` on ``target`` (goals in the world from the simulated scene)."""
     setup, pack = cell.setup, cell.pack
     if task == "unbolt":
@@ -163,7 +171,7 @@ def stages_for(cell: Any, arm: Any, task: str, target: str) -> list[Any]:
     c = pack.components[target]
     wMo = _part_pose(cell, target)
     top = _top_point(cell, c, wMo)
-    bin_spec = _nearest_bin(setup, c.bin, arm)
+    bin_spec = _nearest_bin(setup, bin_category or c.bin, arm)
     over_bin = over_pose(bin_spec.pose.matrix()[:3, 3], bin_spec.size_m[2] + 0.15 + _height(c))
     yaw = _yaw_along(c, wMo, arm.tool_kind)
     if arm.tool_kind == "suction":
@@ -256,11 +264,13 @@ def make_master(cfg: TeleopTaskConfig, cell: Any, arm: Any) -> tuple[Any, Any]:
     return LeaderArm(chain=chain, q=arm.mj.q.copy(), damping=mp.leader_d_free.copy(), dq_max=mp.dq_max_free.copy()), mp
 
 
-def run_teleop_task(cfg: TeleopTaskConfig) -> TeleopResult:
-    """One teleoperated task by the simulated operator, scored by the referee and the §5.5.4 criteria."""
+def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = None,
+                    setup_spec: Any = None) -> TeleopResult:
+    """One teleoperated task by the simulated operator, scored by the referee and the §5.5.4 criteria (in the
+    state a disassembly run passes, or the target's default state)."""
     _check(cfg)
     w0 = time.perf_counter()
-    cell, target, skill = build_cell(cfg)
+    cell, target, skill = build_cell(cfg, state=state, pack_model=pack_model, setup_spec=setup_spec)
     cfg = cfg.model_copy(update={"target": target})
     kinds = ("nutrunner",) if skill == "unbolt" else ("suction",) if skill == "sort" else \
         (cell.pack.components[target].grasp,) if cell.pack.components[target].grasp in ("suction", "gripper") \
@@ -274,14 +284,15 @@ def run_teleop_task(cfg: TeleopTaskConfig) -> TeleopResult:
     t0 = cell.t
     reason, message = None, ""
     try:
-        op.run(session, stages_for(cell, arm, skill, target), cfg.time_budget_s)
+        op.run(session, stages_for(cell, arm, skill, target, cfg.bin_category), cfg.time_budget_s)
         arm.hold()
         arm.mj.payload_mass = 0.0
         cell.settle(1.0)
     except StageFailed as exc:
         reason, message = exc.reason, exc.message
-    judged = "remove_part" if skill == "sort" else skill
-    out = Outcome(skill=judged, target=target, arm=arm.id, success=reason is None)
+    out = Outcome(skill=skill, target=target, arm=arm.id, success=reason is None)
+    if skill == "sort":
+        out.measurements["decision"] = cfg.bin_category or cell.pack.components[target].bin
     verdict = judge(cell, out)
     if reason is None and not verdict.success:
         reason, message = verdict.reason or "failed", "the referee: " + str(verdict.details)
