@@ -177,3 +177,14 @@ def test_console_operator_flags_steps_of_a_disassembly_run(tmp_path) -> None:
     assert bolt and bolt[0]["arm"] is not None  # a live cell with the wrench arm to drive
     assert bolt[0]["flag"]["reason"].endswith("engagement_failed")
     assert any(x["flag"]["level"] == "M" and x["arm"] is None for x in seen)  # a manual step: description only
+
+
+def test_console_bench_round_trip(tmp_path) -> None:
+    from visuomotor.cli import main
+
+    assert main(["bench", "console", "--duration", "2", "--size", "160x120", "--fps", "5",
+                 "--out", str(tmp_path)]) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["inputs"] >= 4 and res["acknowledged"] >= 1 and len(res["fps_per_view"]) == 3
+    assert all(v > 0 for v in res["fps_per_view"].values()) and (tmp_path / "report.md").is_file()
+    assert main(["bench", "console", "--duration", "0.1", "--out", str(tmp_path)]) == 2

@@ -884,6 +884,24 @@ def _cmd_disassemble(args: argparse.Namespace) -> int:
     return 0 if s["completed"] else 1
 
 
+def _cmd_bench_console(args: argparse.Namespace) -> int:
+    from visuomotor.bench.console import run_console_bench
+
+    try:
+        w, h = (int(x) for x in args.size.lower().split("x"))
+        res = run_console_bench(args.out, duration_s=args.duration, size=(w, h), fps=args.fps)
+    except ValueError as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    for t in res["targets"]:
+        mark = {True: "PASS", False: "MISS", None: "n/a "}[t["passed"]]
+        v = "—" if t["value"] is None else f"{t['value']:.1f}"
+        print(f"{mark} {t['target']}: {v}")
+    print("frames/s per view: " + ", ".join(f"{k} {v:.1f}" for k, v in res["fps_per_view"].items()))
+    print(f"report: {Path(args.out) / 'report.md'}")
+    return 0
+
+
 def _cmd_bench_teleop(args: argparse.Namespace) -> int:
     from visuomotor.bench.teleop import run_teleop_bench
 
@@ -1021,6 +1039,15 @@ def build_parser() -> argparse.ArgumentParser:
     pbl.add_argument("--no-render", action="store_true", help="skip the render-speed trial (overview video)")
     pbl.add_argument("--no-progress", action="store_true", help="no progress bar (log lines instead)")
     pbl.set_defaults(func=_cmd_bench_cell)
+
+    pbk = bsub.add_parser("console", help="the operator console's key-to-frame latency and frames/s per view",
+                          description=("Runs the console in this process and a WebSocket client on 127.0.0.1 that "
+                                       "presses keys; writes DIR/results.json and DIR/report.md."))
+    pbk.add_argument("--out", default="out/bench_console", help="output folder (default: out/bench_console)")
+    pbk.add_argument("--duration", type=float, default=10.0, help="seconds measured (default 10)")
+    pbk.add_argument("--fps", type=float, default=20.0, help="frames/s requested per view (default 20)")
+    pbk.add_argument("--size", default="640x480", help="view size WxH (default 640x480)")
+    pbk.set_defaults(func=_cmd_bench_console)
 
     pbt = bsub.add_parser("teleop", help="Table 5.4 analogue: simulated operators on both teleoperation mappings",
                           description=(

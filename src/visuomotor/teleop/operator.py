@@ -375,6 +375,19 @@ class SimulatedOperator:
                 self._hand = H
             self._tick()
         self._tool = st.tool
+        self._relax()
+
+    def _relax(self) -> None:
+        """Stop pushing: the hand comes back to where the tool is (a person eases off the moment a bolt comes free
+        or a grasp takes; a hand left pressing would drive the tool on into the part)."""
+        s = self.session
+        H = np.array(self._hand, dtype=float)
+        if isinstance(s.device, HapticDevice):
+            H[:3, 3] = s.device.clip(H[:3, 3] + s.mapping.master_delta_for(s.tcp()[:3, 3] - s.arm.wMt_ref[:3, 3]))
+        else:
+            H[:3, 3] = s.device.tcp()[0][:3, 3]
+        self._hand = H
+        self._tick()
 
     def _button(self, st: Button) -> None:
         self._tool = st.on
