@@ -312,3 +312,13 @@ def test_cli_bench_teleop_bad_seeds_exit_2(tmp_path) -> None:
     from visuomotor.cli import main
 
     assert main(["bench", "teleop", "--seeds", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_simulated_operator_unbolts_through_the_leader_arm() -> None:
+    """Joint mirroring on the contact-rich task: the socket seats, the bolt comes out, the hand eases off, the
+    bolt lands in the fasteners bin — faster than through the stylus (no clutching), as in the thesis."""
+    from visuomotor.teleop.tasks import TeleopTaskConfig, run_teleop_task
+
+    jm = run_teleop_task(TeleopTaskConfig(task="unbolt", mapping="joint_mirror", seed=0, record=False))
+    assert jm.success, jm.summary()
+    assert jm.peak_force_n < 40.0 and jm.phase_time_s["action"] > 0

@@ -98,7 +98,7 @@ class Press:
     tool_after_s: float = 0.0  # press the tool button only once the felt force is reached and held this long
     goal: FloatArray | None = None  # a pose whose position across the axis the operator keeps correcting toward
     retry_s: float = 0.0  # with the tool on this long and ``until`` still false: tool off, press again (0: never)
-    max_force_n: float = 25.0  # the hardest a retry presses (slave side)
+    max_force_n: float = 16.0  # the hardest a retry presses (slave side)
 
 
 @dataclass
@@ -358,9 +358,11 @@ class SimulatedOperator:
                     tool_on_at = s.cell.t
                 self._tool = True
                 if st.retry_s > 0 and s.cell.t - tool_on_at > st.retry_s:
-                    # it did not take: let go, press harder (up to the force cap), try again
+                    # it did not take: let go, square the tool up again (as seen), press harder (up to the cap)
                     self._tool, reached_at = False, None
                     target = min(1.4 * target, st.max_force_n * (float(s.mapping.force_gain) if haptic else 1.0))
+                    if st.goal is not None:
+                        self._square_up(st.goal)
             # the hand advances along the axis at a speed set by the felt-force error (a person presses slowly and
             # harder while the push feels too light) and keeps correcting the sideways position it sees
             v = float(np.clip(m.press_speed_m_s * err / max(target, 1e-6), -m.press_speed_m_s, m.press_speed_m_s))
@@ -376,6 +378,18 @@ class SimulatedOperator:
             self._tick()
         self._tool = st.tool
         self._relax()
+
+    def _square_up(self, goal: FloatArray) -> None:
+        """Turn the hand by the orientation error the operator sees (the tool's tilt against the face)."""
+        s = self.session
+        _, dr = self._perceived_error(goal)
+        H = np.array(self._hand, dtype=float)
+        if isinstance(s.device, HapticDevice):
+            r_dev = s.mapping.R_sm.T @ dr / max(s.mapping.rot_scale, 1e-9)
+            H[:3, :3] = rotation_from_thetau(r_dev) @ H[:3, :3]
+        else:
+            H[:3, :3] = rotation_from_thetau(dr) @ H[:3, :3]
+        self._hand = H
 
     def _relax(self) -> None:
         """Stop pushing: the hand comes back to where the tool is (a person eases off the moment a bolt comes free
