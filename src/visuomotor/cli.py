@@ -960,6 +960,15 @@ def _cmd_bench_disassembly(args: argparse.Namespace) -> int:
     return 0
 
 
+def _teleop_task_args(p: argparse.ArgumentParser) -> None:
+    """The task, pack, set-up, target and seed of a teleoperated task (``teleop``, ``console``)."""
+    p.add_argument("--task", default="unbolt", help="unbolt | remove_part | sort (default unbolt)")
+    p.add_argument("--pack", default="leaf2011")
+    p.add_argument("--setup", default="setup1")
+    p.add_argument("--target", default=None, help="pack item id (default: the cell benchmark's first target)")
+    p.add_argument("--seed", type=int, default=0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="visuomotor", description="Vision-guided robot manipulation toolkit.")
     p.add_argument("--version", action="store_true", help="print the version and exit")
@@ -1121,11 +1130,7 @@ def build_parser() -> argparse.ArgumentParser:
         "streamed from the simulation, the flagged step with its level, live force/torque, and takeover controls "
         "(keyboard, the browser Gamepad API, a clutch, done/abort). The cell is in the state of the task's "
         "target, the teleoperated arm is the one with the task's tool."))
-    pco.add_argument("--pack", default="leaf2011")
-    pco.add_argument("--setup", default="setup1")
-    pco.add_argument("--task", default="unbolt", help="unbolt | remove_part | sort (default unbolt)")
-    pco.add_argument("--target", default=None, help="pack item id (default: the cell benchmark's first target)")
-    pco.add_argument("--seed", type=int, default=0)
+    _teleop_task_args(pco)
     pco.add_argument("--host", default="127.0.0.1")
     pco.add_argument("--port", type=int, default=8765)
     pco.add_argument("--fps", type=float, default=20.0, help="frames per second per view (default 20)")
@@ -1139,12 +1144,8 @@ def build_parser() -> argparse.ArgumentParser:
         "feedback (eq. 5.5), 'joint_mirror' = an identical leader arm (eqs. 5.6-5.8). Writes DIR/summary.json, "
         "DIR/demo.hdf5 (robomimic layout) and DIR/lerobot/ (LeRobot v3 layout). Exit 0 on success, 1 on a failed "
         "task, 2 on bad input."))
-    pte.add_argument("--task", default="unbolt", help="unbolt | remove_part | sort (default unbolt)")
+    _teleop_task_args(pte)
     pte.add_argument("--mapping", default="cartesian", help="cartesian | joint_mirror (default cartesian)")
-    pte.add_argument("--pack", default="leaf2011")
-    pte.add_argument("--setup", default="setup1")
-    pte.add_argument("--target", default=None, help="pack item id (default: the cell benchmark's first target)")
-    pte.add_argument("--seed", type=int, default=0)
     pte.add_argument("--pos-scale", type=float, default=3.0, help="slave metres per stylus metre (default 3)")
     pte.add_argument("--force-preset", default="thesis", help="thesis (G = 0.1) | as_coded (5e-4)")
     pte.add_argument("--out", default="out/teleop", help="output folder (default: out/teleop)")
