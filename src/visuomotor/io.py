@@ -6,6 +6,8 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -51,12 +53,36 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return p
 
 
-def chmod_default(path: str | Path) -> None:
-    """Give a file the permissions a plain ``open(…, "w")`` would (``0o666`` less the umask): ``mkstemp`` creates
-    its temporary files owner-only, and an atomic write would otherwise leave results unreadable to others."""
+def current_umask() -> int:
+    """The process's file-creation mask (read without changing it)."""
     mask = os.umask(0)
     os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
+    return mask
+
+
+def chmod_default(path: str | Path, mode: int = 0o666) -> None:
+    """Give a file the permissions a plain ``open(…, "w")`` would (``0o666`` less the umask; ``0o777`` for a
+    folder): ``mkstemp``/``mkdtemp`` create owner-only entries, and an atomic write would otherwise leave results
+    unreadable to others."""
+    os.chmod(path, mode & ~current_umask())
+
+
+@contextmanager
+def atomic_path(dest: str | Path) -> Iterator[Path]:
+    """Yield a temporary file path in ``dest``'s folder for a writer that needs a path (HDF5, parquet); on
+    success it is moved onto ``dest`` with ``os.replace``, on failure removed."""
+    dest = Path(dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        chmod_default(tmp)
+        yield tmp
+        os.replace(tmp, dest)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 def machine_info() -> dict[str, Any]:

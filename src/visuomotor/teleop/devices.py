@@ -330,11 +330,14 @@ class LeaderArm(Device):
         X = self.chain.fk_all(self.q)
         return _tcp_state(np.ascontiguousarray(X), np.ascontiguousarray(self.fMt))
 
-    def guide(self, wrench_hand: FloatArray, dt: float, hand_damping: tuple[float, float] = (0.0, 0.0)) -> None:
+    def guide(self, wrench_hand: FloatArray, dt: float, hand_damping: tuple[float, float] = (0.0, 0.0),
+              J: FloatArray | None = None) -> None:
         """Advance the leader by ``dt`` under the hand's wrench (N, N·m at the TCP, world axes) and the current
         feedback torque :attr:`tau_fb`; the hand's own damping ``(b_v N·s/m, b_ω N·m·s/rad)`` on the TCP's motion
-        is applied implicitly, ``(D + J^⊤ B J) q̇ = J^⊤ F + τ_fb``; joints stop at their limits."""
-        _, J = self.tcp()
+        is applied implicitly, ``(D + J^⊤ B J) q̇ = J^⊤ F + τ_fb``; joints stop at their limits. ``J``: the
+        TCP Jacobian at the current joints, if the caller has it."""
+        if J is None:
+            _, J = self.tcp()
         rhs = J.T @ np.asarray(wrench_hand, dtype=float) + self.tau_fb
         if hand_damping[0] > 0 or hand_damping[1] > 0:
             B = np.diag([hand_damping[0]] * 3 + [hand_damping[1]] * 3)
@@ -355,14 +358,14 @@ class LeaderArm(Device):
             return
         from visuomotor.spatial.transforms import _thetau
 
-        wMt, _ = self.tcp()
+        wMt, J = self.tcp()
         H = self.hand_pose
         f = k * (H[:3, 3] - wMt[:3, 3])
         n = float(np.linalg.norm(f))
         if n > f_max:
             f *= f_max / n
         tq = k_rot * _thetau(np.ascontiguousarray(H[:3, :3] @ wMt[:3, :3].T))
-        self.guide(np.concatenate([f, tq]), dt, (b, b_rot))
+        self.guide(np.concatenate([f, tq]), dt, (b, b_rot), J)
 
     def read(self, t: float) -> DeviceState:
         return DeviceState("joint", t, q=self.q.copy(), buttons=dict(self.buttons))

@@ -97,8 +97,7 @@ import shutil
 import tempfile
 import time
 import uuid
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,6 +106,7 @@ import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
 from visuomotor.contact.demonstrations import Episode as ContactEpisode
+from visuomotor.io import atomic_path, chmod_default
 
 __all__ = [
     "CONVENTIONAL_ARRAYS",
@@ -464,28 +464,6 @@ def _pyarrow() -> tuple[Any, Any]:
     return pa, pq
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextmanager
-def _atomic_file(dest: Path) -> Iterator[Path]:
-    """Yield a temporary path in ``dest``'s directory; on success move it onto ``dest`` with ``os.replace``."""
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())
-        yield tmp
-        os.replace(tmp, dest)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def _json_object(where: str, text: Any) -> Any:
     try:
         return json.loads(text)
@@ -598,7 +576,7 @@ def save_robomimic(
     names = [f"demo_{i}" for i in range(len(eps))]
     valid = set(_valid_indices(len(eps)))
     dest = Path(path)
-    with _atomic_file(dest) as tmp, h5py.File(tmp, "w") as f:
+    with atomic_path(dest) as tmp, h5py.File(tmp, "w") as f:
         f.attrs.update({"format": ROBOMIMIC_FORMAT, "version": ROBOMIMIC_VERSION})
         data = f.create_group("data")
         data.attrs.update({"total": sum(len(e) for e in eps), "env_args": env_json})
@@ -880,7 +858,7 @@ def save_lerobot(
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent))
     try:
-        os.chmod(tmp, 0o777 & ~_umask())
+        chmod_default(tmp, 0o777)
         _write_lerobot_tree(tmp, eps, max_rows_per_file, float(max_file_size_mb))
         _move_into_place(tmp, dest)
     finally:
