@@ -253,6 +253,12 @@ def test_bad_task_and_mapping_names() -> None:
         run_teleop_task(TeleopTaskConfig(mapping="telepathy"))
     with pytest.raises(TeleopError, match="threaded fastener"):
         run_teleop_task(TeleopTaskConfig(task="unbolt", target="front_lh.m01"))
+    with pytest.raises(TeleopError, match="remove_fastener needs a threaded fastener"):
+        run_teleop_task(TeleopTaskConfig(task="remove_fastener", target="front_lh.m01"))
+    with pytest.raises(TeleopError, match="cut needs a cover"):
+        run_teleop_task(TeleopTaskConfig(task="cut", target="front_lh.m01"))
+    with pytest.raises(TeleopError, match="standing_m must be below"):
+        run_teleop_task(TeleopTaskConfig(task="remove_fastener", standing_m=0.02))
 
 
 def test_cli_teleop_bad_input_exits_2(tmp_path, capsys) -> None:
@@ -297,7 +303,7 @@ def test_teleop_bench_aggregation_and_report(tmp_path) -> None:
     assert np.isclose(jm["phase_share"]["fine"], 0.5)
     assert np.isclose(jm["smd_cartesian_vs_joint"], smd([100.0, 110.0, 120.0], [60.0, 65.0]))
     tg = {t["target"][:20]: t for t in targets(rows, tr)}
-    assert tg["a zero-latency simul"]["passed"] is False  # a failed trial, and two tasks are not built
+    assert tg["a zero-latency simul"]["passed"] is False  # a failed trial, and tasks without trials
     assert tg["force guard: no slav"]["passed"] is False
     assert tg["recording adds ≤ 5 %"]["passed"] is True
     res = {"quick": True, "seeds": 3, "workers": 1, "wall_s": 1.0, "crashed_items": 0, "rows": rows, "trials": tr,
@@ -322,3 +328,49 @@ def test_simulated_operator_unbolts_through_the_leader_arm() -> None:
     jm = run_teleop_task(TeleopTaskConfig(task="unbolt", mapping="joint_mirror", seed=0, record=False))
     assert jm.success, jm.summary()
     assert jm.peak_force_n < 40.0 and jm.phase_time_s["action"] > 0
+
+
+def test_an_unthreaded_fastener_stands_in_its_hole_until_pulled_out() -> None:
+    """What an unbolting without a magnet leaves: the fastener out of its thread, standing proud of its seat; the
+    hole's friction holds its weight; a pull draws it out, and once out by the engaged length it is released."""
+    from visuomotor.teleop.tasks import TeleopTaskConfig, build_cell
+
+    cell, target, _ = build_cell(TeleopTaskConfig(task="remove_fastener", standing_m=0.005))
+    th = cell.threads[target]
+    assert th.state == "unthreaded" and np.isclose(th.travel(cell.data), 0.005)
+    with pytest.raises(ValueError, match="standing_m must be in"):
+        th.unthread(cell, th.engaged_length + 0.001)
+    cell.settle(0.5)
+    assert th.state == "unthreaded" and abs(th.travel(cell.data) - 0.005) < 0.001  # it does not drop back
+    axis = cell.data.xmat[th.body].reshape(3, 3)[:, 2]
+    cell.data.xfrc_applied[th.body, :3] = 2.0 * axis  # 2 N out of the hole
+    for _ in range(500):
+        cell.step(1)
+        if th.state == "released":
+            break
+    cell.data.xfrc_applied[th.body, :3] = 0.0
+    assert th.state == "released"
+
+
+def test_simulated_operator_removes_a_loose_bolt_with_the_gripper() -> None:
+    """Thesis "removing fasteners": fingers across the head's flats, pulled out, carried to the fasteners bin and
+    dropped there (the referee's verdict), under the 40 N guard."""
+    from visuomotor.teleop.tasks import TeleopTaskConfig, run_teleop_task
+
+    r = run_teleop_task(TeleopTaskConfig(task="remove_fastener", mapping="cartesian", seed=1, record=False))
+    assert r.success, r.summary()
+    assert r.peak_force_n < 40.0 and r.phase_time_s["place"] > 0
+
+
+def test_simulated_operator_cuts_along_the_marked_path() -> None:
+    """The cutter pressed into its force band and led along the line; the referee judges the blade's logged
+    contacts. Through the author's coded feedback gain (5e-4 per component) the operator feels almost nothing of the
+    cutting force and leaves parts of the path uncut (the thesis' "shallow, incomplete cutting")."""
+    from visuomotor.teleop.tasks import TeleopTaskConfig, run_teleop_task
+
+    r = run_teleop_task(TeleopTaskConfig(task="cut", mapping="cartesian", seed=1, record=False))
+    assert r.success, r.summary()
+    assert r.peak_force_n < 40.0 and r.phase_time_s["action"] > 10.0  # ~0.25 m at the cutter's 20 mm/s
+    bad = run_teleop_task(TeleopTaskConfig(task="cut", mapping="cartesian", seed=1, record=False,
+                                           force_preset="as_coded"))
+    assert not bad.success and bad.reason == "cut_incomplete", bad.summary()

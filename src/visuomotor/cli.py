@@ -788,7 +788,7 @@ def _cmd_console(args: argparse.Namespace) -> int:
     from visuomotor.teleop.tasks import TeleopError
 
     try:
-        w, h = (int(x) for x in args.size.lower().split("x"))
+        w, h = _parse_size(args.size)
         live = LiveCell(pack=args.pack, setup=args.setup, task=args.task, target=args.target, seed=args.seed,
                         size=(w, h), fps=args.fps)
         server = serve(live, host=args.host, port=args.port)
@@ -802,6 +802,78 @@ def _cmd_console(args: argparse.Namespace) -> int:
     finally:
         live.stop()
     return 0
+
+
+def _cmd_perception_dataset(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.perception.dataset import DatasetConfig, generate
+
+    try:
+        w, h = _parse_size(args.size)
+        cfg = DatasetConfig(pack=args.pack, setup=args.setup, images=args.images, seed=args.seed, split=args.split,
+                            views_per_scene=args.views_per_scene, width=w, height=h, randomization=args.randomization)
+        from visuomotor.disassembly.setups import load_setup
+
+        load_setup(cfg.setup)
+    except (ValidationError, ValueError, KeyError) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    if args.workers < 1:
+        print(f"error: --workers must be ≥ 1, got {args.workers}", file=sys.stderr)
+        return 2
+    s = generate(cfg, args.out, workers=args.workers, backend=args.backend)
+    n = {k: sum(v.values()) for k, v in s["instances"].items()}
+    print(f"{s['images']['train']} train / {s['images']['val']} val images, {n['train']} / {n['val']} instances "
+          f"({s['scenes']} scenes, {s['wall_s']:.0f} s); {Path(args.out) / 'annotations'}")
+    return 0
+
+
+def _cmd_perception_train(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.perception.dataset import DatasetError
+    from visuomotor.perception.train import TrainConfig, train
+
+    try:
+        w, h = _parse_size(args.input_size)
+        cfg = TrainConfig(epochs=args.epochs, batch=args.batch, lr=args.lr, input_w=w, input_h=h, width=args.width,
+                          seed=args.seed, threads=args.threads, max_images=args.max_images)
+        s = train(args.data, args.out, cfg, resume=not args.no_resume)
+    except (ValidationError, ValueError, DatasetError) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    last = s["history"][-1] if s["history"] else {}
+    print(f"trained {s['epochs']} epochs on {s['images']} images ({s['wall_s']:.0f} s this run); final loss "
+          f"{last.get('total', float('nan')):.3f}; model: {Path(args.out) / 'model.pt'}")
+    return 0
+
+
+def _cmd_perception_evaluate(args: argparse.Namespace) -> int:
+    from visuomotor.bench.perception_report import write_evaluation
+    from visuomotor.perception.dataset import DatasetError
+    from visuomotor.perception.train import evaluate
+
+    try:
+        m = evaluate(args.data, args.model, split=args.split, max_images=args.max_images)
+        second = evaluate(args.second, args.model, split=args.split, max_images=args.max_images) \
+            if args.second else None
+    except (ValueError, DatasetError, FileNotFoundError) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    path = write_evaluation(args.out, m, second)
+    print(f"mAP@0.5 {100 * m['map_50']:.1f} %, mAP@[.5:.95] {100 * m['map_50_95']:.1f} % on {m['images']} images; "
+          f"inference {m['inference_ms']['median']:.1f} ms/frame (median)"
+          + (f"; second set mAP@0.5 {100 * second['map_50']:.1f} %" if second else "") + f"; report: {path}")
+    return 0
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"size must be WxH, e.g. 640x480, got {text!r}") from None
+    return w, h
 
 
 def _cmd_teleop(args: argparse.Namespace) -> int:
@@ -888,7 +960,7 @@ def _cmd_bench_console(args: argparse.Namespace) -> int:
     from visuomotor.bench.console import run_console_bench
 
     try:
-        w, h = (int(x) for x in args.size.lower().split("x"))
+        w, h = _parse_size(args.size)
         res = run_console_bench(args.out, duration_s=args.duration, size=(w, h), fps=args.fps)
     except ValueError as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)
@@ -962,9 +1034,10 @@ def _cmd_bench_disassembly(args: argparse.Namespace) -> int:
 
 def _teleop_task_args(p: argparse.ArgumentParser) -> None:
     """The task, pack, set-up, target and seed of a teleoperated task (``teleop``, ``console``)."""
-    p.add_argument("--task", default="unbolt", help="unbolt | remove_part | sort (default unbolt)")
+    p.add_argument("--task", default="unbolt",
+                   help="unbolt | remove_fastener | remove_part | sort | cut (default unbolt)")
     p.add_argument("--pack", default="leaf2011")
-    p.add_argument("--setup", default="setup1")
+    p.add_argument("--setup", default=None, help="cell set-up (default: setup3 for cut, setup1 otherwise)")
     p.add_argument("--target", default=None, help="pack item id (default: the cell benchmark's first target)")
     p.add_argument("--seed", type=int, default=0)
 
@@ -1173,6 +1246,58 @@ def build_parser() -> argparse.ArgumentParser:
     pce.add_argument("--list", action="store_true", help="print packs, setups, skills, targets and faults")
     pce.set_defaults(func=_cmd_cell)
 
+    ppc = sub.add_parser("perception", help="perception of pack parts: synthetic data, detector, tracker")
+    ppsub = ppc.add_subparsers(dest="perception_command")
+    ppd = ppsub.add_parser("dataset", help="render a synthetic COCO detection dataset of the pack in the cell",
+                           description=(
+        "MuJoCo renders of the pack at random disassembly stages (overview and eye-in-hand cameras, arms as "
+        "occluders) with domain randomization; ground truth (boxes, instance masks, 6-D poses, classes) from the "
+        "simulator. Writes DIR/images/, DIR/annotations/{train,val}.json (COCO) and DIR/dataset.json; finished "
+        "scenes are reused on a rerun. Exit 0, or 2 on bad input."))
+    ppd.add_argument("--out", required=True, type=Path, help="output folder")
+    ppd.add_argument("--images", type=int, default=200, help="number of images (default 200)")
+    ppd.add_argument("--seed", type=int, default=0)
+    ppd.add_argument("--split", type=float, default=0.7, help="fraction of the scenes in train (default 0.7)")
+    ppd.add_argument("--views-per-scene", type=int, default=8, help="images per pack state (default 8)")
+    ppd.add_argument("--randomization", default="normal", help="normal | strong (default normal)")
+    ppd.add_argument("--size", default="640x480", help="image size WxH (default 640x480)")
+    ppd.add_argument("--pack", default="leaf2011")
+    ppd.add_argument("--setup", default="setup1")
+    ppd.add_argument("--workers", type=int, default=1, help="scenes rendered in parallel (default 1)")
+    ppd.add_argument("--backend", choices=["processes", "ray"], default="processes",
+                     help="local processes (default) or Ray tasks")
+    ppd.set_defaults(func=_cmd_perception_dataset)
+    ppt = ppsub.add_parser("train", help="train the detector (CenterNet-style, from scratch, CPU) on a dataset",
+                           description=(
+        "Trains the anchor-free detector of visuomotor.perception.detector on DATA's train split. Writes "
+        "MODEL/model.pt, MODEL/checkpoint.pt (every epoch), MODEL/train_log.jsonl and MODEL/train_summary.json; a "
+        "rerun resumes from the checkpoint. Exit 0, or 2 on bad input."))
+    ppt.add_argument("--data", required=True, type=Path, help="dataset folder (visuomotor perception dataset)")
+    ppt.add_argument("--out", required=True, type=Path, help="model folder")
+    ppt.add_argument("--epochs", type=int, default=30)
+    ppt.add_argument("--batch", type=int, default=8)
+    ppt.add_argument("--lr", type=float, default=2e-3)
+    ppt.add_argument("--input-size", default="384x288", help="network input WxH, multiples of 32 (default 384x288)")
+    ppt.add_argument("--width", type=int, default=32, help="channels of the first stage (default 32)")
+    ppt.add_argument("--seed", type=int, default=0)
+    ppt.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
+    ppt.add_argument("--max-images", type=int, default=None, help="train on the first N images only")
+    ppt.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
+    ppt.set_defaults(func=_cmd_perception_train)
+    ppe = ppsub.add_parser("evaluate", help="score a detector with pycocotools; report with Table 5.3 beside",
+                           description=(
+        "Runs the detector on DATA's split and writes DIR/metrics.json (map_50, map_50_95, per_class with AP@0.5 "
+        "and instance counts, PR curves, confusion matrix, inference time), figures and DIR/report.{md,html}. "
+        "--second scores a second dataset (e.g. another generator seed with --randomization strong) and reports "
+        "the gap. Exit 0, or 2 on bad input."))
+    ppe.add_argument("--data", required=True, type=Path)
+    ppe.add_argument("--model", required=True, type=Path, help="model folder or model.pt")
+    ppe.add_argument("--out", required=True, type=Path)
+    ppe.add_argument("--split", default="val", help="train | val (default val)")
+    ppe.add_argument("--second", type=Path, default=None, help="a second dataset scored on the same split")
+    ppe.add_argument("--max-images", type=int, default=None)
+    ppe.set_defaults(func=_cmd_perception_evaluate)
+
     pl = sub.add_parser("lolimot", help="LoLiMoT approximation of the HDVS law (thesis §2.3.3)",
                         description="Generate HDVS training data, fit LoLiMoT networks, evaluate them against anchors.")
     lsub = pl.add_subparsers(dest="lolimot")
@@ -1348,7 +1473,7 @@ def main(argv: list[str] | None = None) -> int:
         print(__version__)
         return 0
     if not hasattr(args, "func"):
-        if args.command in ("bench", "lolimot", "calibrate", "train", "evaluate", "sweep"):
+        if args.command in ("bench", "lolimot", "calibrate", "train", "evaluate", "sweep", "perception"):
             parser.parse_args([args.command, "--help"])
         parser.print_help()
         return 2

@@ -435,7 +435,7 @@ def sweep_contact(seeds: list[int], out: str | Path, episodes: int = 3000, surfa
                   ray_address: str | None = None, progress: bool = True) -> dict[str, Any]:
     """TD3 with the curriculum DR for several seeds (one run each, resumable) on the ``sequential``, ``processes``
     or ``ray`` backend; per-seed case-study RMSEs and their median in ``out/sweep.json``."""
-    from visuomotor.rl.sweep import execute_jobs
+    from visuomotor.jobs import execute_jobs
     from visuomotor.rl.train import TrainConfig
 
     if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:

@@ -29,10 +29,10 @@ from visuomotor.io import machine_info, write_json_atomic
 #: Table 5.4 tasks: name → (teleop task, targets of one trial); ``None``: not built yet
 TASKS: dict[str, tuple[str, list[str]] | None] = {
     "unbolting (4x)": ("unbolt", ["front_lh.bb03.b01", "front_lh.bb03.b02", "front_lh.bb05.b01", "front_lh.bb05.b02"]),
-    "nut/bolt removal (8x)": None,
+    "nut/bolt removal (8x)": ("remove_fastener", [f"front_lh.bb0{k}.b0{j}" for k in (3, 5, 7, 9) for j in (1, 2)]),
     "cover removal": ("remove_part", ["front_rh.bus_bar_cover"]),
     "sorting modules (2x)": ("sort", ["front_lh.m01", "front_lh.m02"]),
-    "cutting": None,
+    "cutting": ("cut", ["rear.m21.cover"]),
 }
 MAPPINGS = ("cartesian", "joint_mirror")
 #: thesis Table 5.4: success %, mean s, sd s — haptic (Cartesian) and Franka (joint mirroring)

@@ -46,7 +46,7 @@ def frame_message(view: int, ack: int, seq: int, jpeg: bytes) -> bytes:
 class LiveCell:
     """See the module docstring. ``task``/``target`` choose the cell's state and the arm (the tool's)."""
 
-    def __init__(self, pack: str = "leaf2011", setup: str = "setup1", task: str = "unbolt", target: str | None = None,
+    def __init__(self, pack: str = "leaf2011", setup: str | None = None, task: str = "unbolt", target: str | None = None,
                  seed: int = 0, size: tuple[int, int] = (640, 480), fps: float = 20.0, eye_in_hand: bool = True,
                  plan: list[dict[str, Any]] | None = None, flag: dict[str, Any] | None = None,
                  state: Any = None, pack_model: Any = None, setup_spec: Any = None) -> None:
@@ -144,6 +144,10 @@ class LiveCell:
         import cv2
         import mujoco
 
+        # cylinders and capsules (shanks, cups, links) drawn with 12 facets around, not 28: a fifth less time per
+        # software-rendered frame (llvmpipe), no visible difference at the console's size
+        self.cell.model.vis.quality.numslices = 12
+        self.cell.model.vis.quality.numstacks = 8
         try:
             renderer = mujoco.Renderer(self.cell.model, self.size[1], self.size[0])
         except Exception as exc:  # noqa: BLE001 - no GL context: the console still serves state

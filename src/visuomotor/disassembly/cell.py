@@ -142,8 +142,9 @@ class ThreadRuntime:
     breakaway_torque: float
     running_torque: float
     stiction_factor: float = 1.3
-    state: Literal["tight", "loose", "released"] = "tight"
+    state: Literal["tight", "loose", "unthreaded", "released"] = "tight"
     slide_q: int = 0
+    slide_dof: int = 0
     turn_q: int = 0
     turn_dof: int = 0
     eq_thread: int = 0
@@ -190,9 +191,35 @@ class ThreadRuntime:
             return True
         return False
 
+    def unthread(self, cell: "Cell", standing_m: float, hole_friction_n: float = 0.5) -> None:
+        """Put the fastener in the state an unbolting leaves it in when the socket has no magnet (thesis §5.5.4:
+        "removable without further unscrewing"): out of its thread, standing ``standing_m`` out of its hole
+        (``0 < standing_m < L_e``), free to slide along the hole against ``hole_friction_n`` (a shank tilting in
+        its clearance hole; it holds the fastener's own weight) and to turn. Pulled out by another ``L_e −
+        standing_m`` it is released (the free body takes over)."""
+        if not 0.0 < standing_m < self.engaged_length:
+            raise ValueError(f"standing_m must be in (0, {self.engaged_length:g}) m (the engaged length), "
+                             f"got {standing_m}")
+        m, d = cell.model, cell.data
+        self.state, self.locked = "unthreaded", False
+        for eq in (self.eq_thread, self.eq_lock):
+            d.eq_active[eq] = 0
+        m.dof_frictionloss[self.turn_dof] = 0.0
+        m.dof_frictionloss[self.slide_dof] = hole_friction_n
+        d.qpos[self.slide_q] = standing_m
+        mujoco = _mj()
+        mujoco.mj_forward(m, d)
+        fq = int(m.jnt_qposadr[m.body_jntadr[self.free_body]])  # the parked free body starts where the carrier is
+        d.qpos[fq:fq + 3], d.qpos[fq + 3:fq + 7] = d.xpos[self.body], d.xquat[self.body]
+        mujoco.mj_forward(m, d)
+
     def update(self, cell: "Cell") -> None:
         m, d = cell.model, cell.data
         if self.state == "released":
+            return
+        if self.state == "unthreaded":
+            if self.travel(d) >= self.engaged_length:
+                self.release(cell)
             return
         if self.locked:
             f = cell.eq_forces.of(self.eq_lock)
@@ -226,6 +253,7 @@ class ThreadRuntime:
             m.geom_rgba[g] = rgba
         d.eq_active[self.eq_park] = 0
         m.dof_frictionloss[self.turn_dof] = 0.0
+        m.dof_frictionloss[self.slide_dof] = 0.0
         d.eq_active[self.eq_lock] = 0
 
 
@@ -771,7 +799,7 @@ class Cell:
             th = ThreadRuntime(
                 fid=fid, pitch=f.pitch_m, engaged_length=f.engaged_length_m, breakaway_torque=f.breakaway_torque_nm,
                 running_torque=f.running_torque_nm, slide_q=int(m.jnt_qposadr[slide]), turn_q=int(m.jnt_qposadr[turn]),
-                turn_dof=int(m.jnt_dofadr[turn]), eq_thread=self.eq[f"{fid}:thread"], eq_lock=self.eq[f"{fid}:lock"],
+                turn_dof=int(m.jnt_dofadr[turn]), slide_dof=int(m.jnt_dofadr[slide]), eq_thread=self.eq[f"{fid}:thread"], eq_lock=self.eq[f"{fid}:lock"],
                 eq_park=self.eq[f"{fid}:park"], body=_id(m, "body", f"{fid}:carrier"), free_body=_id(m, "body", fid),
                 head_geom=_id(m, "geom", f"{fid}:head"), shank_geom=_id(m, "geom", f"{fid}:shank"), free_geoms=free,
                 free_rgba=rgba, free_collide=(True, False, True),

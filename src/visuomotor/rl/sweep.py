@@ -31,8 +31,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from visuomotor.io import write_json_atomic
+from visuomotor.jobs import Backend, execute_jobs
 
-Backend = Literal["sequential", "processes", "ray"]
 
 
 class SweepConfig(BaseModel):
@@ -241,52 +241,6 @@ def _execute(cfg: SweepConfig, jobs: dict[str, tuple[dict[str, Any], str]], prog
     eval_seeds = list(cfg.eval_seeds)
     return execute_jobs(_run_one, {k: (tc, rd, eval_seeds) for k, (tc, rd) in jobs.items()}, cfg.backend, cfg.workers,
                         cfg.ray_address, progress)
-
-
-def execute_jobs(fn: Any, jobs: dict[str, tuple[Any, ...]], backend: Backend = "sequential", workers: int = 2,
-                 ray_address: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """``{name: fn(*args)}`` for ``jobs = {name: args}`` on the ``sequential``, ``processes`` (spawned pool of
-    ``workers``) or ``ray`` backend (local Ray with ``workers`` CPUs, or the cluster at ``ray_address``; one CPU per
-    task). ``fn`` must be importable (a module-level function)."""
-    from tqdm import tqdm
-
-    results: dict[str, Any] = {}
-    bar = tqdm(total=len(jobs), unit="run", desc="sweep", disable=not progress)
-    if backend == "sequential":
-        for name, args in jobs.items():
-            results[name] = fn(*args)
-            bar.update(1)
-    elif backend == "processes":
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futs = {pool.submit(fn, *args): name for name, args in jobs.items()}
-            for f in as_completed(futs):
-                results[futs[f]] = f.result()
-                bar.update(1)
-    elif backend == "ray":
-        try:
-            import ray
-        except ImportError as exc:  # pragma: no cover - depends on the optional extra
-            raise RuntimeError("backend 'ray' needs the optional extra: pip install 'visuomotor[ray]'") from exc
-        if not ray.is_initialized():
-            if ray_address:
-                ray.init(address=ray_address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        remote = ray.remote(num_cpus=1)(fn)
-        refs = {remote.remote(*args): name for name, args in jobs.items()}
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for r in done:
-                results[refs[r]] = ray.get(r)
-                bar.update(1)
-    else:
-        raise ValueError(f"backend must be 'sequential', 'processes' or 'ray', got {backend!r}")
-    bar.close()
-    return {k: results[k] for k in jobs}
 
 
 def load_sweep(out: str | Path) -> dict[str, Any]:

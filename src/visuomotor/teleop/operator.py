@@ -24,7 +24,9 @@ The model is built from textbook human-motor-control regularities, not fitted to
   the feedback resist.
 
 Stages (built by :mod:`visuomotor.teleop.tasks`): :class:`Reach` a pose within tolerances, :class:`Press` along
-an axis with a target force until a condition holds (with the tool button held or not), :class:`Button`
+an axis with a target force until a condition holds (with the tool button held or not), :class:`Trace` (follow a
+marked straight path pressing on the surface, a cutter running: the feed speed scatters per trial by
+``endpoint_cv``, the sideways error is corrected at each look, the force regulated as in a press), :class:`Button`
 (press or release a button, then wait), each labelled with its phase (coarse, fine, action, place).
 """
 
@@ -102,6 +104,25 @@ class Press:
 
 
 @dataclass
+class Trace:
+    """Follow the straight path ``start → end`` (world points on a surface) pressing along ``axis`` at ``force_n``
+    (slave side) with the tool button held (a cutter running): first press at the start until the felt force is
+    reached, then advance along the path at ``speed_m_s`` while regulating the felt force and correcting the
+    sideways error seen at every look; done when the operator sees the tool at the path's end."""
+
+    start: FloatArray
+    end: FloatArray
+    force_n: float
+    speed_m_s: float
+    axis: FloatArray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    tool: bool = True
+    phase: str = "action"
+    max_s: float = 120.0
+    plunge_max_s: float = 15.0
+    stop_m: float = 0.001  # the operator stops once they see the tool this close to the end (or past it)
+
+
+@dataclass
 class Button:
     """Set the ``tool`` button to ``on``, then wait ``wait_s`` (or until ``until()``)."""
 
@@ -111,7 +132,7 @@ class Button:
     until: Callable[[], bool] | None = None
 
 
-Stage = Reach | Press | Button
+Stage = Reach | Press | Trace | Button
 
 
 class StageFailed(Exception):
@@ -166,6 +187,8 @@ class SimulatedOperator:
                 self._reach(st)
             elif isinstance(st, Press):
                 self._press(st)
+            elif isinstance(st, Trace):
+                self._trace(st)
             else:
                 self._button(st)
             self.phase_time_s[st.phase] = self.phase_time_s.get(st.phase, 0.0) + session.cell.t - t0
@@ -326,12 +349,9 @@ class SimulatedOperator:
         axis = np.asarray(st.axis, dtype=float)
         axis = axis / np.linalg.norm(axis)
         haptic = isinstance(s.device, HapticDevice)
-        target = st.force_n * (float(s.mapping.force_gain) if haptic else 1.0)
-        if haptic:
-            target = min(target, 0.9 * s.device.max_force_n)
-            dev: HapticDevice = s.device
-            if not dev.buttons.get("clutch"):
-                dev.buttons["clutch"] = True
+        target = self._felt_target(st.force_n)
+        if haptic and not s.device.buttons.get("clutch"):
+            s.device.buttons["clutch"] = True
         t0 = s.cell.t
         reached_at: float | None = None
         felt_f = 0.0
@@ -358,7 +378,9 @@ class SimulatedOperator:
                     tool_on_at = s.cell.t
                 self._tool = True
                 if st.retry_s > 0 and s.cell.t - tool_on_at > st.retry_s:
-                    # it did not take: let go, square the tool up again (as seen), press harder (up to the cap)
+                    # it did not take: ease off and let go, square the tool up again (as seen), press harder (up to
+                    # the cap)
+                    self._relax()
                     self._tool, reached_at = False, None
                     target = min(1.4 * target, st.max_force_n * (float(s.mapping.force_gain) if haptic else 1.0))
                     if st.goal is not None:
@@ -366,17 +388,77 @@ class SimulatedOperator:
             # the hand advances along the axis at a speed set by the felt-force error (a person presses slowly and
             # harder while the push feels too light) and keeps correcting the sideways position it sees
             v = float(np.clip(m.press_speed_m_s * err / max(target, 1e-6), -m.press_speed_m_s, m.press_speed_m_s))
-            H = np.array(self._hand, dtype=float)
-            if haptic:
-                H[:3, 3] = dev.clip(H[:3, 3] + s.mapping.master_delta_for((axis * v + lat_rate) * s.dt))
-                self._hand = H
-                if not dev.inside(H[:3, 3], 0.002):
-                    self._clutch_recentre()
-            else:
-                H[:3, 3] = H[:3, 3] + (axis * v + lat_rate) * s.dt  # the hand spring presses the leader
-                self._hand = H
-            self._tick()
+            self._advance(axis * v + lat_rate)
         self._tool = st.tool
+        self._relax()
+
+    def _advance(self, v_w: FloatArray) -> None:
+        """One tick of the hand moving the slave at ``v_w`` (m/s, world): a stylus stroke (re-centred by a clutch
+        at the workspace's edge), or the hand spring pulling the leader."""
+        s = self.session
+        H = np.array(self._hand, dtype=float)
+        if isinstance(s.device, HapticDevice):
+            dev: HapticDevice = s.device
+            H[:3, 3] = dev.clip(H[:3, 3] + s.mapping.master_delta_for(v_w * s.dt))
+            self._hand = H
+            if not dev.inside(H[:3, 3], 0.002):
+                self._clutch_recentre()
+        else:
+            H[:3, 3] = H[:3, 3] + v_w * s.dt
+            self._hand = H
+        self._tick()
+
+    def _felt_target(self, force_n: float) -> float:
+        """The felt force that stands for ``force_n`` on the slave: through a stylus ``G · F`` (clipped below the
+        device's maximum), through a leader arm ``F``."""
+        s = self.session
+        if isinstance(s.device, HapticDevice):
+            return min(force_n * float(s.mapping.force_gain), 0.9 * s.device.max_force_n)
+        return force_n
+
+    def _trace(self, st: Trace) -> None:
+        s = self.session
+        m = self.model
+        axis = np.asarray(st.axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        p0, p1 = np.asarray(st.start, dtype=float), np.asarray(st.end, dtype=float)
+        L = float(np.linalg.norm(p1 - p0))
+        u = (p1 - p0) / L
+        target = self._felt_target(st.force_n)
+        if isinstance(s.device, HapticDevice) and not s.device.buttons.get("clutch"):
+            s.device.buttons["clutch"] = True
+        self._tool = st.tool
+        t0 = s.cell.t
+        felt_f, reached, along = 0.0, False, 0.0
+        P_ax = np.outer(axis, axis)
+        lat_rate = np.zeros(3)
+        next_look = t0
+        feed = st.speed_m_s * float(np.clip(1.0 + self.rng.normal(0.0, m.endpoint_cv), 0.5, 1.5))
+        while True:
+            if s.cell.t - t0 > st.max_s:
+                raise StageFailed("timeout", f"{st.phase}: the path was not followed to its end in {st.max_s:.0f} s")
+            felt_f = 0.8 * felt_f + 0.2 * self._felt(axis)
+            err = target - felt_f
+            if not reached:
+                if abs(err) < 0.15 * target:
+                    reached = True
+                elif s.cell.t - t0 > st.plunge_max_s:
+                    raise StageFailed("contact_not_found", f"{st.phase}: the pressing force was not reached at the "
+                                      "path's start")
+            if s.cell.t >= next_look:  # a look: where the tool is against the marked line
+                p = s.tcp()[:3, 3] + self.rng.normal(0.0, m.visual_sigma_m, 3)
+                arc = float((p - p0) @ u)
+                remaining = L - arc
+                if reached and remaining <= st.stop_m:
+                    break
+                near = p0 + min(max(arc, 0.0), L) * u
+                lat = (np.eye(3) - P_ax - np.outer(u, u)) @ (near - p)
+                lat_rate = lat / max(2 * m.reaction_s, 0.2)
+                # nearing the mark the feed slows so as to arrive over the next two looks (no overshoot)
+                along = min(feed, max(remaining, 0.0) / max(2 * m.reaction_s, 0.2))
+                next_look = s.cell.t + m.reaction_s
+            v = float(np.clip(m.press_speed_m_s * err / max(target, 1e-6), -m.press_speed_m_s, m.press_speed_m_s))
+            self._advance(axis * v + u * (along if reached else 0.0) + lat_rate)
         self._relax()
 
     def _square_up(self, goal: FloatArray) -> None:

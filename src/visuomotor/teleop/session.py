@@ -80,7 +80,7 @@ class TeleopSession:
     peak_force_n: float = 0.0
     felt_n: FloatArray = field(default_factory=lambda: np.zeros(3))
     recorder: Any = None
-    part: str | None = None  # the component the task handles (load compensation of a gripper grasp)
+    part: str | None = None  # the component or fastener the task handles (load compensation of a gripper grasp)
     tick_wall_s: float = 0.0  # wall time spent in ticks (control, physics, feedback, recording)
     record_wall_s: float = 0.0  # of which recording
     _tool_was: bool = False
@@ -205,23 +205,25 @@ class TeleopSession:
     def _declare_payload(self) -> None:
         """The slave's load compensation (as Franka's "set load"): the mass of a part the tool holds — a part
         sealed on the cups, or the task's part between closed fingers."""
-        tool, kind, comps = self.arm.tool, self.arm.tool_kind, self.cell.pack.components
+        cell = self.cell
+        tool, kind, pack = self.arm.tool, self.arm.tool_kind, cell.pack
         held = None
         if kind == "suction" and tool.held is not None:
             held = tool.held
-        elif kind == "gripper" and tool.command == "close" and tool.grip_force_n(self.cell.data) > 0.0:
+        elif kind == "gripper" and tool.command == "close" and tool.grip_force_n(cell.data) > 0.0:
             held = self.part
         mj = self.arm.mj
-        if held not in comps:
+        if held not in pack.components and held not in pack.fasteners:
             mj.payload_mass = 0.0
             self._payload_of = None
             return
         if self._payload_of != held:  # declared once, at the grasp: mass and centre of mass in the flange frame
             from visuomotor.spatial import inverse
 
-            com_t = inverse(mj.wMt()) @ np.append(self.cell.body_pose(held)[:3, 3], 1.0)
+            body = held if held in pack.components else cell.fastener_body(held)
+            com_t = inverse(mj.wMt()) @ np.append(cell.body_pose(body)[:3, 3], 1.0)
             mj.payload_com_f = (mj.fMt @ com_t)[:3]
-            mj.payload_mass = comps[held].mass_kg
+            mj.payload_mass = (pack.components[held] if held in pack.components else pack.fasteners[held]).mass_kg
             self._payload_of = held
 
     def fail(self, reason: str, message: str = "") -> None:

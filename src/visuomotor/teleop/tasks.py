@@ -8,7 +8,13 @@ teleoperation failure criteria of §5.5.4 (force over 40 N, the first attempt co
 * ``unbolt`` — socket over the head, press and run the tool until the fastener is out and held by the magnetic
   socket, carry it to the fasteners bin, drop it (tool: the socket wrench);
 * ``remove_part`` — a gripper or suction grasp of a cover/bus bar/plate, lift, carry, release in its bin;
-* ``sort`` — a module from the staging fixture into its bin with the suction gripper.
+* ``sort`` — a module from the staging fixture into its bin with the suction gripper;
+* ``remove_fastener`` — the thesis' "removing fasteners": a fastener that an unbolting left standing loose in its
+  hole (out of its thread, ``standing_m`` proud of the seat) is grasped by the head with the two-finger gripper,
+  pulled out, carried to the fasteners bin and dropped there;
+* ``cut`` — a module cover on the cutting fixture cut along its marked path with the motorised cutter (set-up 3):
+  the operator presses the running blade on the surface and follows the line; the referee judges the blade's
+  logged contacts (complete, within ±2.5 mm).
 
 The operator's goal poses come from the pack model (where the target is), seen through the operator's perception
 model; the arm is the set-up's first arm with the needed tool (the cell benchmark's set-up 1 by default: UR10e and
@@ -32,10 +38,13 @@ from visuomotor.disassembly.setups import load_setup
 from visuomotor.disassembly.skills.common import over_pose
 from visuomotor.teleop.devices import HapticDevice, LeaderArm
 from visuomotor.teleop.mappings import CartesianDeltaMapper, JointMirrorMapper
-from visuomotor.teleop.operator import Button, OperatorModel, Press, Reach, SimulatedOperator, StageFailed
+from visuomotor.teleop.operator import Button, OperatorModel, Press, Reach, SimulatedOperator, StageFailed, Trace
 from visuomotor.teleop.session import SessionConfig, TeleopSession
 
-TASKS: dict[str, str] = {"unbolt": "nutrunner", "remove_part": "gripper|suction", "sort": "suction"}
+TASKS: dict[str, str] = {"unbolt": "nutrunner", "remove_part": "gripper|suction", "sort": "suction",
+                         "remove_fastener": "gripper", "cut": "cutter"}
+#: the referee's skill for a task (a removed fastener is judged as an unbolted one: out of its hole, in its bin)
+JUDGED_AS = {"remove_fastener": "unbolt"}
 MAPPING_NAMES = ("cartesian", "joint_mirror")
 
 
@@ -48,13 +57,14 @@ class TeleopTaskConfig(BaseModel):
     task: str = "unbolt"
     mapping: str = "cartesian"
     pack: str = "leaf2011"
-    setup: str = "setup1"
+    setup: str | None = None  # default: the task's benchmark set-up (set-up 3 for cut, set-up 1 otherwise)
     target: str | None = None
     seed: int = 0
     pos_scale: float = Field(3.0, gt=0, le=20)  # Cartesian mapping: slave m per stylus m
     rot_scale: float = Field(1.0, ge=0, le=5)
     force_preset: str = "thesis"
     bin_category: str | None = None  # sort: the bin the test decided (default: the part's bin)
+    standing_m: float = Field(0.006, gt=0, le=0.05)  # remove_fastener: how far the loose fastener stands proud
     time_budget_s: float = Field(600.0, gt=0, le=7200)
     record: bool = True
     operator: OperatorModel = Field(default_factory=OperatorModel)
@@ -93,8 +103,13 @@ def _check(cfg: TeleopTaskConfig) -> None:
 def default_target(pack: Any, task: str) -> str:
     from visuomotor.disassembly.trial import target_pool
 
-    skill = "sort" if task == "sort" else task
-    return target_pool(pack, skill)[0]
+    return target_pool(pack, JUDGED_AS.get(task, task))[0]
+
+
+def default_setup(task: str) -> str:
+    from visuomotor.disassembly.trial import DEFAULT_SETUP
+
+    return DEFAULT_SETUP.get(JUDGED_AS.get(task, task), "setup1")
 
 
 def _arm_for(cell: Any, kinds: tuple[str, ...]) -> Any:
@@ -114,15 +129,20 @@ def build_cell(cfg: TeleopTaskConfig, video_size: tuple[int, int] = (480, 360), 
     from visuomotor.disassembly.trial import TrialConfig, initial_state
 
     pack = pack_model if pack_model is not None else load_pack(cfg.pack)
-    setup = setup_spec if setup_spec is not None else load_setup(cfg.setup)
+    setup = setup_spec if setup_spec is not None else load_setup(cfg.setup or default_setup(cfg.task))
     target = cfg.target or default_target(pack, cfg.task)
     try:
         pack.get(target)
     except KeyError as exc:
         raise TeleopError(str(exc.args[0])) from None
-    skill = cfg.task
+    skill = JUDGED_AS.get(cfg.task, cfg.task)
     if skill == "unbolt" and (target not in pack.fasteners or not pack.fasteners[target].threaded):
-        raise TeleopError(f"unbolt needs a threaded fastener; {target!r} is not one")
+        raise TeleopError(f"{cfg.task} needs a threaded fastener; {target!r} is not one")
+    if skill == "cut":
+        from visuomotor.disassembly.skills.cut import CUTTABLE
+
+        if target not in pack.components or pack.components[target].type not in CUTTABLE:
+            raise TeleopError(f"cut needs a cover ({', '.join(CUTTABLE)}); {target!r} is not one")
     if skill in ("remove_part", "sort") and target not in pack.components:
         raise TeleopError(f"{skill} needs a component; {target!r} is not one")
     if skill in ("remove_part", "sort") and pack.components[target].grasp not in ("suction", "gripper"):
@@ -136,11 +156,19 @@ def build_cell(cfg: TeleopTaskConfig, video_size: tuple[int, int] = (480, 360), 
     from visuomotor.disassembly.electrical import module_states
 
     cell.module_states = module_states(pack, cfg.seed)
+    if cfg.task == "remove_fastener":
+        th = cell.threads[target]
+        if cfg.standing_m >= th.engaged_length:
+            raise TeleopError(f"standing_m must be below {target}'s engaged length {th.engaged_length:g} m, "
+                              f"got {cfg.standing_m}")
+        th.unthread(cell, cfg.standing_m)
     return cell, target, skill
 
 
 def _part_pose(cell: Any, target: str) -> np.ndarray:
-    return cell.body_pose(target)
+    from visuomotor.disassembly.perception import true_pose
+
+    return true_pose(cell, target)
 
 
 def stages_for(cell: Any, arm: Any, task: str, target: str, bin_category: str | None = None) -> list[Any]:
@@ -168,6 +196,10 @@ def stages_for(cell: Any, arm: Any, task: str, target: str, bin_category: str | 
             Button(True, 0.6, "place", until=lambda: tool.carrying is None),
             Button(False, 0.5, "place"),
         ]
+    if task == "remove_fastener":
+        return _fastener_stages(cell, arm, target)
+    if task == "cut":
+        return _cut_stages(cell, arm, target)
     c = pack.components[target]
     wMo = _part_pose(cell, target)
     top = _top_point(cell, c, wMo)
@@ -204,10 +236,66 @@ def stages_for(cell: Any, arm: Any, task: str, target: str, bin_category: str | 
     ]
 
 
-def _carry(setup: Any, start: np.ndarray, goal: np.ndarray, hanging_m: float, tool: bool) -> list[Any]:
-    """The way a person carries something across the cell: straight up to the set-up's carrying height (what
-    hangs under the tool included), across at that height, down to ``goal``."""
-    z = max(setup.safe_height_m + hanging_m, start[2, 3], goal[2, 3])
+def _fastener_stages(cell: Any, arm: Any, target: str) -> list[Any]:
+    """Gripper over the head, fingers across two flats at the head's height, close, pull straight out along the
+    fastener's axis, carry to the fasteners bin, open."""
+    f = cell.pack.fasteners[target]
+    th = cell.threads[target]
+    wMo = np.eye(4)  # the fastener's frame: origin at the top of the head, z out of the hole
+    wMo[:3, :3] = cell.data.xmat[th.body].reshape(3, 3)
+    wMo[:3, 3] = cell.data.xpos[th.body]
+    # the fingertips a little below the head (in the gap the fastener stands proud by): the pads cover the head's
+    # flats over their full height
+    standing = th.travel(cell.data)
+    grasp = tool_pose_facing(wMo, -(f.head_height_m + 0.4 * standing), yaw=np.pi / 2)
+    bin_spec = _nearest_bin(cell.setup, f.bin, arm)
+    over_bin = over_pose(bin_spec.pose.matrix()[:3, 3], bin_spec.size_m[2] + 0.15)
+    above = tool_pose_facing(wMo, 0.06, yaw=np.pi / 2)
+    return [
+        Reach(above, 0.01, 0.08, "coarse"),
+        Reach(tool_pose_facing(wMo, 0.01, yaw=np.pi / 2), 0.002, 0.04, "fine"),
+        Reach(grasp, 0.0015, 0.04, "fine"),
+        Button(True, 1.2, "action"),
+        Reach(lambda T: _along_axis(T, -0.03), 0.006, 0.05, "place", tool=True),
+        # a fastener hangs 2 cm under the fingers: carried across 15 cm above the head (the set-up's
+        # carrying height, meant for parts, is beyond the gripper arm's reach over the pack)
+        *_carry(cell.setup, above, over_bin, 0.0, True, height_m=float(wMo[2, 3]) + 0.15),
+        Button(False, 0.8, "place"),
+    ]
+
+
+def _cut_stages(cell: Any, arm: Any, target: str) -> list[Any]:
+    """Blade over the start of the marked path, down to just above the surface, the cut (press, then follow the
+    line at the cutter's feed speed in its force band's middle), lift off."""
+    from visuomotor.disassembly.skills.cut import CutConfig, cut_path
+
+    c = cell.pack.components[target]
+    wMo = _part_pose(cell, target)
+    p0, p1 = (wMo[:3, :3] @ cut_path(c, CutConfig(), wMo[:3, :3]).T).T + wMo[:3, 3]
+    spec = arm.tool.spec
+    yaw = float(np.arctan2(p1[1] - p0[1], p1[0] - p0[0]))
+    return [
+        Reach(over_pose(p0, 0.03, yaw), 0.005, 0.05, "coarse"),
+        Reach(over_pose(p0, 0.003, yaw), 0.001, 0.02, "fine"),
+        Trace(p0, p1, 0.5 * sum(spec.force_band_n), spec.speed_m_s, phase="action"),
+        Button(False, 0.3, "action"),
+        Reach(lambda T: _along_axis(T, -0.05), 0.01, 0.1, "action"),
+    ]
+
+
+def cut_path_o(cell: Any, target: str) -> list[list[float]]:
+    """The marked path of a cut task in the cover's frame (what the referee judges against)."""
+    from visuomotor.disassembly.skills.cut import CutConfig, cut_path
+
+    wMo = _part_pose(cell, target)
+    return cut_path(cell.pack.components[target], CutConfig(), wMo[:3, :3]).tolist()
+
+
+def _carry(setup: Any, start: np.ndarray, goal: np.ndarray, hanging_m: float, tool: bool,
+           height_m: float | None = None) -> list[Any]:
+    """The way a person carries something across the cell: straight up to the carrying height (the set-up's, or
+    ``height_m``; plus what hangs under the tool), across at that height, down to ``goal``."""
+    z = max((setup.safe_height_m if height_m is None else height_m) + hanging_m, start[2, 3], goal[2, 3])
     up, across = start.copy(), goal.copy()
     up[2, 3], across[2, 3] = z, z
     return [Reach(up, 0.03, 0.2, "place", tool=tool), Reach(across, 0.04, 0.3, "place", tool=tool),
@@ -272,19 +360,22 @@ def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = 
     w0 = time.perf_counter()
     cell, target, skill = build_cell(cfg, state=state, pack_model=pack_model, setup_spec=setup_spec)
     cfg = cfg.model_copy(update={"target": target})
-    kinds = ("nutrunner",) if skill == "unbolt" else ("suction",) if skill == "sort" else \
-        (cell.pack.components[target].grasp,) if cell.pack.components[target].grasp in ("suction", "gripper") \
-        else ("gripper", "suction")
+    if cfg.task in ("unbolt", "remove_fastener", "sort", "cut"):
+        kinds: tuple[str, ...] = ({"unbolt": "nutrunner", "remove_fastener": "gripper", "sort": "suction",
+                                   "cut": "cutter"}[cfg.task],)
+    else:
+        g = cell.pack.components[target].grasp
+        kinds = (g,) if g in ("suction", "gripper") else ("gripper", "suction")
     arm = _arm_for(cell, kinds)
     device, mapping = make_master(cfg, cell, arm)
     session = TeleopSession(cell, arm.id, device, mapping, SessionConfig(record=cfg.record),
-                            part=target if target in cell.pack.components else None)
+                            part=target if skill != "cut" else None)
     op = SimulatedOperator(cfg.operator, seed=cfg.seed)
     cell.monitor.peak_force_n = {k: 0.0 for k in cell.monitor.peak_force_n}
     t0 = cell.t
     reason, message = None, ""
     try:
-        op.run(session, stages_for(cell, arm, skill, target, cfg.bin_category), cfg.time_budget_s)
+        op.run(session, stages_for(cell, arm, cfg.task, target, cfg.bin_category), cfg.time_budget_s)
         arm.hold()
         arm.mj.payload_mass = 0.0
         cell.settle(1.0)
@@ -293,6 +384,8 @@ def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = 
     out = Outcome(skill=skill, target=target, arm=arm.id, success=reason is None)
     if skill == "sort":
         out.measurements["decision"] = cfg.bin_category or cell.pack.components[target].bin
+    if skill == "cut":
+        out.measurements["cut_path_o"] = cut_path_o(cell, target)
     verdict = judge(cell, out)
     if reason is None and not verdict.success:
         reason, message = verdict.reason or "failed", "the referee: " + str(verdict.details)
@@ -301,7 +394,8 @@ def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = 
     success = reason is None
     ep = session.episode(task=cfg.task, mapping=cfg.mapping, robot=arm.mj.robot.name, arm_id=arm.id,
                          fps=1.0 / session.dt, success=success, reason=reason, seed=cfg.seed,
-                         meta={"target": target, "pack": cfg.pack, "setup": cfg.setup, "operator": "simulated"}) \
+                         meta={"target": target, "pack": cfg.pack, "setup": cell.setup.name,
+                               "operator": "simulated"}) \
         if cfg.record else None
     return TeleopResult(cfg, success, reason, message, cell.t - t0, dict(op.phase_time_s), session.peak_force_n,
                         op.clutches, op.submovements, time.perf_counter() - w0, ep,
