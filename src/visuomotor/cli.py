@@ -868,6 +868,37 @@ def _cmd_perception_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_track(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from visuomotor.bench.track_report import TARGET_FPS, TARGET_R_DEG, TARGET_T_MM, write_track
+    from visuomotor.perception.track_run import TrackScenario, load_scenario, run_sequence
+
+    try:
+        sc = load_scenario(args.scenario) if args.scenario else TrackScenario()
+    except (ValidationError, ValueError) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    try:
+        sc.model()
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    res = run_sequence(sc, keep_frames=40 if args.video else 0)
+    path = write_track(args.out, res)
+    if args.video and res["overlays"]:
+        from visuomotor.disassembly.trial import write_gif
+
+        write_gif(Path(args.out) / "track.gif", res["overlays"], 8.0)
+    s = res["summary"]
+    t, r, fps = s["median_t_err_mm"], s["median_r_err_deg"], s["fps_tracking"]
+    print(f"median error {t if t is not None else float('nan'):.2f} mm / {r if r is not None else float('nan'):.3f}°, "
+          f"{s['lost_visible_frames']}/{s['visible_frames']} visible frames lost, "
+          f"{fps or float('nan'):.1f} frames/s; report: {path}")
+    good = t is not None and t <= TARGET_T_MM and r <= TARGET_R_DEG and (fps or 0) >= TARGET_FPS
+    return 0 if good else 1
+
+
 def _parse_size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in text.lower().split("x"))
@@ -1245,6 +1276,18 @@ def build_parser() -> argparse.ArgumentParser:
     pce.add_argument("--fps", type=float, default=10.0, help="video frames per second of simulated time (default 10)")
     pce.add_argument("--list", action="store_true", help="print packs, setups, skills, targets and faults")
     pce.set_defaults(func=_cmd_cell)
+
+    ptk = sub.add_parser("track", help="the model-based edge tracker on a rendered sequence with ground truth",
+                         description=(
+        "Renders a sequence (an object on a table, an orbiting camera, image noise, an optional full occlusion) and "
+        "tracks the object with the ViSP-style edge tracker, initialised without clicks from a detection box and "
+        "re-initialised after a loss. Writes DIR/track.json (per-frame pose error, losses, timing), "
+        "DIR/report.{md,html} and with --video DIR/track.gif. Without --scenario the defaults run (a Leaf module, "
+        "150 frames). Exit 0 when the median error and frame-rate targets are met, 1 when not, 2 on bad input."))
+    ptk.add_argument("--scenario", type=Path, default=None, help="scenario file (YAML or JSON)")
+    ptk.add_argument("--out", type=Path, default=Path("out/track"), help="output folder (default: out/track)")
+    ptk.add_argument("--video", action="store_true", help="write DIR/track.gif with the tracked model drawn")
+    ptk.set_defaults(func=_cmd_track)
 
     ppc = sub.add_parser("perception", help="perception of pack parts: synthetic data, detector, tracker")
     ppsub = ppc.add_subparsers(dest="perception_command")
