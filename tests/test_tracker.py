@@ -146,3 +146,33 @@ def test_cli_track_runs_the_example_scenario(tmp_path) -> None:
     d = json.loads((tmp_path / "o" / "track.json").read_text())
     assert d["scenario"]["tracker"]["mode"] == "hybrid" and len(d["frames"]) == 24
     assert (tmp_path / "o" / "track.gif").is_file() and d["summary"]["median_t_err_mm"] < 2.0
+
+
+def test_rendered_servo_loop_converges_on_a_tracked_module_without_a_tag() -> None:
+    """``render.perception: tracker``: the marker arm holds a module-sized box, the corners come from the tracker."""
+    from visuomotor.sim.loop import simulate
+    from visuomotor.sim.scenario import ScenarioError, scenario_from_dict
+
+    base = {"camera": {"px": 554.256, "py": 554.256, "u0": 320, "v0": 240}, "robot": "panda",
+            "initial": {"cMo": [0.05, -0.03, 0.75, 0.1, -0.1, 0.4]}, "desired": {"cdMo": [0, 0, 0.6, 0, 0, 0]},
+            "method": "hdvs", "max_iterations": 600, "render": {"enabled": True, "perception": "tracker"}}
+    s = simulate(scenario_from_dict(base)).summary
+    assert s["converged"] and s["detection_rate"] == 1.0 and s["final_position_error_m"] < 0.01
+    with pytest.raises(ScenarioError, match="takes its target points"):
+        scenario_from_dict({**base, "target": {"points": [[-0.1, -0.1, 0], [0.1, -0.1, 0], [0.1, 0.1, 0],
+                                                          [-0.1, 0.1, 0]]}})
+    with pytest.raises(ScenarioError, match="object_size_m"):
+        scenario_from_dict({**base, "render": {"enabled": True, "perception": "tracker",
+                                               "object_size_m": [0.3, 0.2, -1.0]}})
+
+
+def test_cli_bench_tracked_servo_round_trip(tmp_path) -> None:
+    import json
+
+    from visuomotor.cli import main
+
+    assert main(["bench", "tracked-servo", "--starts", "0", "--out", str(tmp_path)]) == 2
+    assert main(["bench", "tracked-servo", "--starts", "1", "--out", str(tmp_path)]) in (0, 1)
+    d = json.loads((tmp_path / "results.json").read_text())
+    assert len(d["runs"]) == 3 and {r["method"] for r in d["rows"]} == {"ibvs_current", "pbvs", "hdvs"}
+    assert (tmp_path / "report.html").is_file()

@@ -1005,6 +1005,22 @@ def _cmd_bench_console(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_tracked_servo(args: argparse.Namespace) -> int:
+    from visuomotor.bench.tracked_servo import run_tracked_servo_bench
+
+    try:
+        res = run_tracked_servo_bench(args.out, n_starts=args.starts, workers=args.workers)
+    except ValueError as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    for r in res["rows"]:
+        s = r["success"]
+        print(f"{r['method']:14s} success {s['k']}/{s['n']}")
+    t = res["target"]
+    print(f"{'PASS' if t['passed'] else 'MISS'} {t['text']}; report: {Path(args.out) / 'report.html'}")
+    return 0 if t["passed"] else 1
+
+
 def _cmd_bench_teleop(args: argparse.Namespace) -> int:
     from visuomotor.bench.teleop import run_teleop_bench
 
@@ -1162,9 +1178,20 @@ def build_parser() -> argparse.ArgumentParser:
     pbk.add_argument("--size", default="640x480", help="view size WxH (default 640x480)")
     pbk.set_defaults(func=_cmd_bench_console)
 
+    pbs = bsub.add_parser("tracked-servo", help="chapter-2 servoing on a tracked module (no tag) from random starts",
+                          description=(
+        "Random Panda eye-in-hand starts, IBVS/PBVS/HDVS in the rendered MuJoCo loop with the four corners of a "
+        "Leaf module's face from the model-based edge tracker. Writes DIR/results.json and DIR/report.{md,html}. "
+        "Exit 0 when every law converges in at least 90 % of the starts, 1 when not, 2 on bad input."))
+    pbs.add_argument("--starts", type=int, default=10, help="random starts (default 10)")
+    pbs.add_argument("--workers", type=int, default=1)
+    pbs.add_argument("--out", type=Path, default=Path("out/bench_tracked_servo"),
+                     help="output folder (default: out/bench_tracked_servo)")
+    pbs.set_defaults(func=_cmd_bench_tracked_servo)
     pbt = bsub.add_parser("teleop", help="Table 5.4 analogue: simulated operators on both teleoperation mappings",
                           description=(
-        "Unbolting (4x), cover removal and sorting (2x) by the simulated operator through the haptic stylus "
+        "Unbolting (4x), nut/bolt removal (8x), cover removal, sorting (2x) and cutting by the simulated operator "
+        "through the haptic stylus "
         "(Cartesian mapping) and the leader arm (joint mirroring), N seeds each: success rate, completion time with "
         "phase shares, failure causes, peak force, SMD between the mappings, recording overhead; the thesis' "
         "Table 5.4 beside ours. Writes DIR/results.json, report.md, report.html; items checkpoint to "

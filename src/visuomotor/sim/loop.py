@@ -233,11 +233,22 @@ class Simulation:
             from visuomotor.sim.mujoco_scene import SceneRandomization
 
             randomization = SceneRandomization(seed=self.sc.seed, lights=dr.lights, distractors=dr.distractors)
+        tracked = self.sc.render.perception == "tracker"
         self.scene = build_two_arm_scene(
-            self.robot, marker, self.camera, self.eMc, base, tag_size=float(self.sc.target.tag_size),  # type: ignore[arg-type]
+            self.robot, marker, self.camera, self.eMc, base, tag_size=float(self.sc.target.tag_size or 0.12),
             tag_id=self.sc.render.tag_id, pretty=self.sc.render.pretty, randomization=randomization,
+            object_size=tuple(self.sc.render.object_size_m) if tracked else None,  # type: ignore[arg-type]
         )
         self.renderer = make_renderer(self.scene)
+        self._tracker = None
+        if tracked:
+            from visuomotor.perception.tracker import BoxModel, EdgeTracker, TrackerConfig
+
+            L, W, D = self.sc.render.object_size_m
+            model = BoxModel(np.array([[0.0, 0.0, D / 2]]), np.eye(3)[None], np.array([[L, W, D]]))
+            # the robot's camera model (believed intrinsics) is what the tracker projects with
+            self._tracker = EdgeTracker(model, self.believed.K, TrackerConfig(mode=self.sc.render.tracker_mode))
+            self._track_rng = np.random.default_rng([self.sc.seed, 4242])
 
     def _rendered_corners(self, q: FloatArray, t: float) -> tuple[FloatArray, Any, float, float]:
         """Detected tag corners (NaN when the tag is not found), the frame, render and detection times (ms)."""
@@ -248,10 +259,40 @@ class Simulation:
         self.scene.set_joints(q, self._marker_q(t))  # type: ignore[union-attr]
         img = render(self.scene, self.renderer)  # type: ignore[arg-type]
         t1 = time.perf_counter()
-        found = [d for d in detect_tags(img) if d.tag_id == self.sc.render.tag_id]
+        if self._tracker is not None:
+            uv = self._tracked_corners(img)
+        else:
+            found = [d for d in detect_tags(img) if d.tag_id == self.sc.render.tag_id]
+            uv = found[0].corners if found else np.full((4, 2), np.nan)
         t2 = time.perf_counter()
-        uv = found[0].corners if found else np.full((4, 2), np.nan)
         return uv, img, (t1 - t0) * 1e3, (t2 - t1) * 1e3
+
+    def _tracked_corners(self, img: Any) -> FloatArray:
+        """The box's front-face corners (pixels, believed camera) projected from the tracker's pose; NaN when the
+        track is lost. (Re-)initialisation without clicks: a detection box — the face's true projected box with
+        2 px of corner noise, a stand-in for a detector — and an orientation prior off by ``init_rotation_deg``,
+        then the tracker's coarse-to-fine refinement."""
+        from visuomotor.perception.tracker import coarse_pose_from_box, refine
+        from visuomotor.spatial import rotation_from_thetau
+
+        tr, rng = self._tracker, self._track_rng
+        assert tr is not None
+        ok = False
+        if tr.cMo is not None and getattr(self, "_tracking", False):
+            ok = tr.track(img).ok
+        if not ok:
+            cMo = self._cMo_true
+            uv_true, _ = self.camera.project_from_pose(cMo, self.points)
+            if self.camera.all_in_image(uv_true):
+                box = np.r_[uv_true.min(axis=0), uv_true.max(axis=0)] + rng.normal(0.0, 2.0, 4)
+                a = rng.normal(size=3)
+                cRo = cMo[:3, :3] @ rotation_from_thetau(a / np.linalg.norm(a) * np.radians(self.sc.render.init_rotation_deg))
+                ok = refine(tr, img, coarse_pose_from_box(box, tr.model, tr.K, cRo)).ok
+        self._tracking = ok
+        if not ok:
+            return np.full((len(self.points), 2), np.nan)
+        P = self.points @ tr.cMo[:3, :3].T + tr.cMo[:3, 3]
+        return self.believed.normalized_to_pixel(P[:, :2] / P[:, 2:3])
 
     def _make_target(self, wMo0: FloatArray) -> TargetMotion:
         m = self.sc.target.motion
@@ -377,6 +418,7 @@ class Simulation:
                 break
             rec_px_true[k] = uv
             if self.scene is not None:
+                self._cMo_true = cMo
                 uv, frame, rec_render[k], rec_detect[k] = self._rendered_corners(q, t)
                 if video is not None and k % sc.render.video_every == 0:
                     video.append(_overlay(frame, uv, st.desired_pixels, rec_px[:k]))

@@ -238,14 +238,22 @@ def build_two_arm_scene(
     camera_robot: SerialChain, marker_robot: SerialChain, camera: PinholeCamera, eMc: FloatArray,
     marker_base: FloatArray, fMo: FloatArray | None = None, tag_size: float = 0.12, tag_id: int = 0,
     pretty: bool = False, randomization: SceneRandomization | None = None,
+    object_size: tuple[float, float, float] | None = None,
 ) -> TwoArmScene:
-    """The scene with the camera robot at the world origin and the marker robot at ``marker_base`` (world pose)."""
+    """The scene with the camera robot at the world origin and the marker robot at ``marker_base`` (world pose).
+    The marker arm holds the tag, or with ``object_size`` (length, width, depth) a plain box whose front face lies
+    in the target's z = 0 plane (the body extends to +z, away from a camera that looks at it)."""
     mujoco = _import_mujoco()
 
     fMo = TAG_ON_FLANGE if fMo is None else fMo
     cam_xml = camera_mjcf(camera, "eye", eMc)
-    tag_xml = (f'<body name="tag" pos="{_pos(fMo[:3, 3])}" quat="{_quat(fMo[:3, :3])}">'
-               f"{tag_mjcf(tag_id, tag_size)}</body>")
+    if object_size is None:
+        body = tag_mjcf(tag_id, tag_size)
+    else:
+        L, W, D = object_size
+        body = (f'<geom name="object" type="box" size="{L / 2:.6g} {W / 2:.6g} {D / 2:.6g}" pos="0 0 {D / 2:.6g}" '
+                'rgba="0.2 0.45 0.75 1" contype="0" conaffinity="0"/>')
+    tag_xml = f'<body name="tag" pos="{_pos(fMo[:3, 3])}" quat="{_quat(fMo[:3, :3])}">{body}</body>'
     quality = "" if pretty else '<quality shadowsize="0" offsamples="0"/>'
     lights = '<light pos="0.5 0 2.5" dir="0 0 -1" diffuse="0.6 0.6 0.6"/>'
     distractors, floor, assets = "", 'rgba="0.55 0.55 0.5 1"', ""

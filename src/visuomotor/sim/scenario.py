@@ -252,9 +252,16 @@ class RenderRandomizationConfig(_Strict):
 
 
 class RenderConfig(_Strict):
-    """Rendered perception: corners come from AprilTag detection in MuJoCo images (robot scenarios only)."""
+    """Rendered perception (robot scenarios only): the features come from MuJoCo images of the target, either an
+    AprilTag's detected corners (``perception: apriltag``) or the corners of a box's front face projected from the
+    pose of a model-based tracker (``perception: tracker``: a box of ``object_size_m`` — a Leaf module by default —
+    whose front face lies in the target's z = 0 plane; no tag)."""
 
     enabled: bool = False
+    perception: Literal["apriltag", "tracker"] = "apriltag"
+    object_size_m: tuple[float, float, float] = (0.303, 0.223, 0.035)  # tracker: length, width, depth (behind z=0)
+    tracker_mode: Literal["edge", "klt", "hybrid"] = "edge"
+    init_rotation_deg: float = Field(5.0, ge=0.0, le=45.0)  # tracker: error of the orientation prior at (re)init
     tag_id: int = Field(0, ge=0, le=586)
     pretty: bool = False  # MuJoCo's default quality (shadows, multisampling) instead of the fast settings
     video: str | None = None  # write an animated GIF with overlays here
@@ -367,7 +374,17 @@ class Scenario(_Strict):
         if self.render.enabled:
             if self.robot is None:
                 raise ValueError("render.enabled needs a robot (the camera is rendered from the eye-in-hand arm)")
-            if self.target.tag_size is None or self.target.points is not None:
+            if self.render.perception == "tracker":
+                if self.target.points is not None:
+                    raise ValueError("render.perception 'tracker' takes its target points from render.object_size_m "
+                                     "(the box's front-face corners); do not give target.points")
+                L, W, D = self.render.object_size_m
+                if min(L, W, D) <= 0 or max(L, W, D) > 2.0:
+                    raise ValueError(f"render.object_size_m must be three sizes in (0, 2] m, got "
+                                     f"{list(self.render.object_size_m)}")
+                self.target.points = [[-L / 2, -W / 2, 0.0], [L / 2, -W / 2, 0.0], [L / 2, W / 2, 0.0],
+                                      [-L / 2, W / 2, 0.0]]
+            elif self.target.tag_size is None or self.target.points is not None:
                 raise ValueError("render.enabled needs target.tag_size (an AprilTag), not target.points")
             if self.target.motion.type == "trajectory":
                 raise ValueError("render.enabled supports fixed targets and second_arm motion, not trajectory")
