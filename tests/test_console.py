@@ -112,10 +112,12 @@ def test_browser_shows_the_flagged_step_and_keys_move_the_arm(live) -> None:
             assert live.target in page.inner_text("#flag")
             page.wait_for_function("window.consoleStats.frames > 2", timeout=20000)
             x0 = np.array(live.state()["tcp_m"])
+            # held until the TCP has moved 1 cm (the simulation runs at most in real time, slower on a loaded
+            # machine, so a fixed hold time would move it by an amount that depends on the load)
             page.keyboard.down("ArrowUp")
-            page.wait_for_timeout(1000)
+            moved_1cm = _wait(lambda: np.array(live.state()["tcp_m"])[0] - x0[0] > 0.01, 30)
             page.keyboard.up("ArrowUp")
-            assert _wait(lambda: np.array(live.state()["tcp_m"])[0] - x0[0] > 0.01, 10), live.state()["tcp_m"]
+            assert moved_1cm, live.state()["tcp_m"]
             moved = np.array(live.state()["tcp_m"]) - x0
             assert abs(moved[1]) < 0.3 * moved[0] and abs(moved[2]) < 0.3 * moved[0]
             # the page reports the new TCP too (the state stream)
