@@ -68,4 +68,5 @@ def test_cli_on_a_folder_of_images_and_poses(views, tmp_path):
     scenario_from_dict({"camera": cam, "initial": {"cMo": [0, 0, 0.5, 0, 0, 0]}, "desired": {"cdMo": [0, 0, 0.4, 0, 0, 0]}})
     eMc = yaml.safe_load(emc_yaml.read_text())["eMc"]
     assert np.linalg.norm(np.array(eMc[:3]) - EMC[:3, 3]) < 1e-3
+    assert "&id" not in emc_yaml.read_text() and "*id" not in emc_yaml.read_text()  # no YAML anchors
     assert main(["calibrate", "handeye", "--images", str(folder), "--out", str(emc_yaml)]) == 2  # poses missing

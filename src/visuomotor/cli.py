@@ -235,11 +235,17 @@ def _simulated_views(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 
 def _write_yaml(path: Path, data: dict) -> None:
+    """YAML without anchors: a value that appears twice (the same list object) is written out twice, not as
+    ``&id001`` / ``*id001`` (which other tools and readers trip over)."""
     import yaml
 
     from visuomotor.io import write_text_atomic
 
-    write_text_atomic(path, yaml.safe_dump(data, sort_keys=False))
+    class _NoAliases(yaml.SafeDumper):
+        def ignore_aliases(self, data: object) -> bool:
+            return True
+
+    write_text_atomic(path, yaml.dump(data, Dumper=_NoAliases, sort_keys=False))
 
 
 def _cmd_calibrate_intrinsic(args: argparse.Namespace) -> int:
