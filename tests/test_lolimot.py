@@ -126,13 +126,15 @@ def test_hdvs_dataset_generation(tmp_path):
         HDVSDataConfig(roll_max=4.0)
 
 
-def test_lolimot_cli_round_trip(tmp_path):
+def test_lolimot_cli_round_trip(tmp_path, capfd):
     import json
 
     from visuomotor.cli import main
 
     data, model, rep = tmp_path / "d.npz", tmp_path / "m.npz", tmp_path / "rep"
-    assert main(["lolimot", "generate", "--out", str(data), "--samples", "600", "--no-progress"]) == 0
+    # without --no-progress, but with stderr not a terminal: no progress-bar frames in the captured output
+    assert main(["lolimot", "generate", "--out", str(data), "--samples", "600"]) == 0
+    assert "\r" not in capfd.readouterr().err
     assert main(["lolimot", "fit", "--data", str(data), "--out", str(model), "--max-models", "3", "--jobs", "1",
                  "--no-progress"]) == 0
     assert main(["lolimot", "evaluate", "--data", str(data), "--model", str(model), "--out", str(rep),

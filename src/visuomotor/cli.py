@@ -100,7 +100,7 @@ def _cmd_bench_servo(args: argparse.Namespace) -> int:
 
     report = run_servo_bench(
         Path(args.out), quick=args.quick, workers=args.workers, resume=not args.no_resume,
-        suites=args.suites, progress=not args.no_progress,
+        suites=args.suites, progress=_progress(args),
     )
     print(f"report: {report}")
     return 0
@@ -133,7 +133,7 @@ def _cmd_sweep_contact(args: argparse.Namespace) -> int:
     try:
         data = sweep_contact(args.seeds, args.out, episodes=args.episodes, surface=args.surface, reward=args.reward,
                              preset=args.preset, backend=args.backend, workers=args.workers,
-                             ray_address=args.ray_address, progress=not args.no_progress)
+                             ray_address=args.ray_address, progress=_progress(args))
     except ValueError as exc:
         print(f"invalid sweep: {exc}", file=sys.stderr)
         return 2
@@ -141,6 +141,12 @@ def _cmd_sweep_contact(args: argparse.Namespace) -> int:
         print(f"{case}: median RMSE from contact {a['rmse_tracking_mm_median']} mm over seeds {data['seeds']}")
     print(f"written: {Path(args.out) / 'sweep.json'}")
     return 0
+
+
+def _progress(args: argparse.Namespace) -> bool:
+    """Progress bars only on a terminal (and not with --no-progress): redirected output gets no carriage-return
+    frames."""
+    return not getattr(args, "no_progress", False) and sys.stderr.isatty()
 
 
 def _bar(desc: str, enabled: bool) -> tuple[object, object]:
@@ -168,7 +174,7 @@ def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    bar, update = _bar("generate", not args.no_progress)
+    bar, update = _bar("generate", _progress(args))
     data = generate(cfg, progress=update)
     bar.close()  # type: ignore[attr-defined]
     print(f"wrote {save_dataset(data, args.out)} ({data['X_train'].shape[0]} train / {data['X_test'].shape[0]} test)")
@@ -182,7 +188,7 @@ def _cmd_lolimot_fit(args: argparse.Namespace) -> int:
     data = load_dataset(args.data)
     mm = args.max_models[0] if len(args.max_models) == 1 else args.max_models
     try:
-        bar, update = _bar("fit", not args.no_progress)
+        bar, update = _bar("fit", _progress(args))
         model = fit_hdvs_model(data, max_models=mm, premise=args.premise, refit=args.refit, progress=update,
                                k_sigma=args.k_sigma, rmse_target=args.rmse_target,
                                validation_fraction=args.validation_fraction,
@@ -362,7 +368,7 @@ def _train_run(fields: dict, args: argparse.Namespace, default_out: str) -> tupl
         print(f"invalid training configuration:\n{exc}", file=sys.stderr)
         return None
     out = args.out or default_out.format(**cfg.model_dump())
-    return out, train(cfg, out, resume=not args.no_resume, progress=not args.no_progress)
+    return out, train(cfg, out, resume=not args.no_resume, progress=_progress(args))
 
 
 def _cmd_train_vs(args: argparse.Namespace) -> int:
@@ -457,7 +463,7 @@ def _cmd_sweep_vs(args: argparse.Namespace) -> int:
     except ValidationError as exc:
         print(f"invalid sweep configuration:\n{exc}", file=sys.stderr)
         return 2
-    data = run_sweep(cfg, args.out, progress=not args.no_progress)
+    data = run_sweep(cfg, args.out, progress=_progress(args))
     agg = data["aggregate"]
     for v, d in agg["variants"].items():
         print(f"{v:>9}: reached {d['train']['reached']}/{d['runs']} (train) {d['eval']['reached']}/{d['runs']} (eval), "
