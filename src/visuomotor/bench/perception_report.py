@@ -97,8 +97,9 @@ def write_evaluation(out: str | Path, m: dict[str, Any], second: dict[str, Any] 
                            f"{worst}, {_pct(m['per_class'][worst]['ap50'])}).", "good" if meets else "warn"))
     if second is not None:
         gap = m["map_50"] - second["map_50"]
-        blocks.append(Para(f"On the second set (`{second['data']}`) mAP@0.5 is {_pct(second['map_50'])}: "
-                           f"{100 * gap:+.1f} points from the held-out split (sim-to-sim gap)."))
+        where = "below" if gap >= 0 else "above"
+        blocks.append(Para(f"On the second set (`{second['data']}`) mAP@0.5 is {_pct(second['map_50'])}, "
+                           f"{abs(100 * gap):.1f} points {where} the held-out split (the sim-to-sim gap)."))
     blocks += [Table(cols, rows, "AP per class; a class without instances has no AP. The thesis' YOLOv3 was "
                      "trained and tested on real images of a different pack and set-up; its test sets were small.")]
     blocks += _figures(out, m)
