@@ -46,9 +46,10 @@ from visuomotor.perception.classes import CATEGORY_ID, CLASSES, Instance, instan
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from visuomotor.sim.mujoco_scene import MJ_FROM_CV  # noqa: E402
+
 FloatArray = NDArray[np.float64]
 GENERATOR_VERSION = 1
-MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])
 
 
 class Randomization(BaseModel):
@@ -167,21 +168,6 @@ def _distractors_xml(rng: np.random.Generator, lo: FloatArray, hi: FloatArray, n
     return "".join(out)
 
 
-def _look_at(eye: FloatArray, target: FloatArray, up: FloatArray = np.array([0.0, 0.0, 1.0])) -> FloatArray:
-    """``wMc`` (OpenCV camera: z forward, y down) at ``eye`` looking at ``target``."""
-    z = target - eye
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-6:
-        x = np.cross(z, np.array([1.0, 0.0, 0.0]))
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([x, y, z])
-    T[:3, 3] = eye
-    return T
-
-
 def camera_K(model: Any, cam: int, width: int, height: int) -> FloatArray:
     """Intrinsics (OpenCV, pixel centres at integers) of MuJoCo camera ``cam`` rendered at ``width × height``."""
     sw, sh = (float(v) for v in model.cam_sensorsize[cam])
@@ -194,14 +180,6 @@ def camera_K(model: Any, cam: int, width: int, height: int) -> FloatArray:
         fy = (height / 2) / math.tan(math.radians(float(model.cam_fovy[cam])) / 2)
         fx, cx, cy = fy, (width - 1) / 2, (height - 1) / 2
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
-
-
-def _quat_from_R(R: FloatArray) -> FloatArray:
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return q
 
 
 class _Scene:
@@ -352,9 +330,12 @@ class _Scene:
         el = math.radians(rng.uniform(*rnd.elevation_deg))
         d = rng.uniform(*rnd.distance_m)
         eye = target + d * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-        wMc = _look_at(eye, target)
+        from visuomotor.disassembly.setups import look_at
+        from visuomotor.spatial import quaternion_wxyz
+
+        wMc = look_at(eye, target, np.array([0.0, 0.0, 1.0]))
         m.cam_pos[cid] = wMc[:3, 3]
-        m.cam_quat[cid] = _quat_from_R(wMc[:3, :3] @ MJ_FROM_CV)
+        m.cam_quat[cid] = quaternion_wxyz(wMc[:3, :3] @ MJ_FROM_CV)
         z = rng.uniform(*rnd.zoom)
         m.cam_intrinsic[cid][:2] = self._intr0[:2] * z
         return "overview", cid

@@ -17,20 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor.perception.tracker import BoxModel
-from visuomotor.spatial import inverse
+from visuomotor.spatial import inverse, quaternion_wxyz
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from visuomotor.sim.mujoco_scene import MJ_FROM_CV, _quat  # noqa: E402
+
 FloatArray = NDArray[np.float64]
-MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])
-
-
-def _quat(R: FloatArray) -> str:
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
-    return " ".join(f"{v:.9g}" for v in q)
 
 
 @dataclass
@@ -82,18 +75,12 @@ class ObjectScene:
 
         wMo = np.eye(4) if wMo is None else np.asarray(wMo, float)
         wMc = wMo @ inverse(np.asarray(cMo, float))
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, np.ascontiguousarray(wMo[:3, :3]).ravel())
-        self.mjd.mocap_pos[0], self.mjd.mocap_quat[0] = wMo[:3, 3], q
+        self.mjd.mocap_pos[0], self.mjd.mocap_quat[0] = wMo[:3, 3], quaternion_wxyz(wMo)
         if self.occluder:
-            pos = wMc[:3, 3] + 0.1 * wMc[:3, 2] if occluded else np.array([0.0, 0.0, -10.0])
-            self.mjd.mocap_pos[1] = pos
-            mujoco.mju_mat2Quat(q, np.ascontiguousarray(wMc[:3, :3]).ravel())
-            self.mjd.mocap_quat[1] = q
+            self.mjd.mocap_pos[1] = wMc[:3, 3] + 0.1 * wMc[:3, 2] if occluded else np.array([0.0, 0.0, -10.0])
+            self.mjd.mocap_quat[1] = quaternion_wxyz(wMc)
         self.mjm.cam_pos[0] = wMc[:3, 3]
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, np.ascontiguousarray(wMc[:3, :3] @ MJ_FROM_CV).ravel())
-        self.mjm.cam_quat[0] = q
+        self.mjm.cam_quat[0] = quaternion_wxyz(wMc[:3, :3] @ MJ_FROM_CV)
         mujoco.mj_forward(self.mjm, self.mjd)
         self.renderer.update_scene(self.mjd, camera=0)
         return self.renderer.render().copy()
@@ -103,18 +90,10 @@ class ObjectScene:
 
 
 def look_at_object(eye: FloatArray, target: FloatArray = np.zeros(3)) -> FloatArray:
-    """``cMo`` of a camera at ``eye`` (object frame) looking at ``target``, image x roughly along the object's x."""
-    z = np.asarray(target, float) - np.asarray(eye, float)
-    z /= np.linalg.norm(z)
-    x = np.cross(np.array([0.0, 0.0, 1.0]), z)
-    if np.linalg.norm(x) < 1e-6:
-        x = np.array([1.0, 0.0, 0.0])
-    x = -x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    wMc = np.eye(4)
-    wMc[:3, :3] = np.column_stack([x, y, z])
-    wMc[:3, 3] = eye
-    return inverse(wMc)
+    """``cMo`` of a camera at ``eye`` (object frame) looking at ``target``, the object's +z up in the image."""
+    from visuomotor.disassembly.setups import look_at
+
+    return inverse(look_at(eye, target, np.array([0.0, 0.0, 1.0])))
 
 
 def orbit(n: int, distance_m: tuple[float, float] = (0.35, 0.75), elevation_deg: tuple[float, float] = (50, 80),

@@ -29,7 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from visuomotor.perception.sequences import ObjectScene, module_model, orbit, pose_error
-from visuomotor.perception.tracker import BoxModel, EdgeTracker, TrackerConfig, coarse_pose_from_box, refine
+from visuomotor.perception.tracker import BoxModel, EdgeTracker, TrackerConfig, init_from_box
 
 
 class InitSpec(BaseModel):
@@ -108,8 +108,6 @@ def _detect(model: BoxModel, K: np.ndarray, cMo: np.ndarray, w: int, h: int, rng
 
 def run_sequence(sc: TrackScenario, keep_frames: int = 0) -> dict[str, Any]:
     """Run the scenario; returns the per-frame records, the summary and up to ``keep_frames`` overlay images."""
-    from visuomotor.spatial import rotation_from_thetau
-
     rng = np.random.default_rng(sc.seed)
     model = sc.model()
     scene = ObjectScene(model, sc.width, sc.height, sc.f_px, occluder=sc.occlusion is not None, texture=sc.texture)
@@ -140,9 +138,7 @@ def run_sequence(sc: TrackScenario, keep_frames: int = 0) -> dict[str, Any]:
                 box = None if occluded else _detect(model, scene.K, cMo, sc.width, sc.height, rng,
                                                     sc.detector_noise_px)
                 if box is not None:
-                    a = rng.normal(size=3)
-                    cRo = cMo[:3, :3] @ rotation_from_thetau(a / np.linalg.norm(a) * np.radians(sc.init.rotation_deg))
-                    r = refine(tracker, img, coarse_pose_from_box(box, model, scene.K, cRo))
+                    r = init_from_box(tracker, img, box, cMo[:3, :3], np.radians(sc.init.rotation_deg), rng)
                     ok = tracking = r.ok
                 else:
                     r = None

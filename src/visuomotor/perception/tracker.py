@@ -443,6 +443,17 @@ def coarse_pose_from_box(box_xyxy: FloatArray, model: BoxModel, K: FloatArray, c
     return cMo
 
 
+def init_from_box(tracker: "EdgeTracker", image: NDArray[Any], box_xyxy: FloatArray, cRo_true: FloatArray,
+                  prior_error_rad: float, rng: np.random.Generator) -> TrackResult:
+    """Initialisation without clicks: the orientation prior is ``cRo_true`` turned by ``prior_error_rad`` about a
+    random axis (how well the cell knows how a part lies), then :func:`coarse_pose_from_box` and :func:`refine`."""
+    from visuomotor.spatial import rotation_from_thetau
+
+    a = rng.normal(size=3)
+    cRo = cRo_true @ rotation_from_thetau(a / np.linalg.norm(a) * prior_error_rad)
+    return refine(tracker, image, coarse_pose_from_box(box_xyxy, tracker.model, tracker.K, cRo))
+
+
 def refine(tracker: "EdgeTracker", image: NDArray[Any], cMo: FloatArray, ranges: tuple[int, ...] = (40, 25, 15, 10),
            rounds: int = 3) -> TrackResult:
     """Initialise ``tracker`` at a coarse ``cMo`` and refine it on one image: rounds of edge search + pose update

@@ -272,8 +272,7 @@ class Simulation:
         track is lost. (Re-)initialisation without clicks: a detection box — the face's true projected box with
         2 px of corner noise, a stand-in for a detector — and an orientation prior off by ``init_rotation_deg``,
         then the tracker's coarse-to-fine refinement."""
-        from visuomotor.perception.tracker import coarse_pose_from_box, refine
-        from visuomotor.spatial import rotation_from_thetau
+        from visuomotor.perception.tracker import init_from_box
 
         tr, rng = self._tracker, self._track_rng
         assert tr is not None
@@ -285,9 +284,7 @@ class Simulation:
             uv_true, _ = self.camera.project_from_pose(cMo, self.points)
             if self.camera.all_in_image(uv_true):
                 box = np.r_[uv_true.min(axis=0), uv_true.max(axis=0)] + rng.normal(0.0, 2.0, 4)
-                a = rng.normal(size=3)
-                cRo = cMo[:3, :3] @ rotation_from_thetau(a / np.linalg.norm(a) * np.radians(self.sc.render.init_rotation_deg))
-                ok = refine(tr, img, coarse_pose_from_box(box, tr.model, tr.K, cRo)).ok
+                ok = init_from_box(tr, img, box, cMo[:3, :3], np.radians(self.sc.render.init_rotation_deg), rng).ok
         self._tracking = ok
         if not ok:
             return np.full((len(self.points), 2), np.nan)

@@ -33,7 +33,7 @@ from collections.abc import Sequence
 from visuomotor.camera import PinholeCamera
 from visuomotor.robots.dynamics import LinkInertia
 from visuomotor.robots.serial import SerialChain
-from visuomotor.spatial import homogeneous, inverse, rotation_from_thetau
+from visuomotor.spatial import homogeneous, inverse, quaternion_wxyz, rotation_from_thetau
 
 FloatArray = NDArray[np.float64]
 MJ_FROM_CV = np.diag([1.0, -1.0, -1.0])  # our camera axes expressed in MuJoCo's camera axes
@@ -42,10 +42,7 @@ from visuomotor.sim.target import TAG_ON_FLANGE  # noqa: E402  (default tag moun
 
 
 def _quat(R: FloatArray) -> str:
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(R).as_quat()
-    return f"{w:.12g} {x:.12g} {y:.12g} {z:.12g}"
+    return " ".join(f"{v:.12g}" for v in quaternion_wxyz(R))
 
 
 def _pos(t: FloatArray) -> str:

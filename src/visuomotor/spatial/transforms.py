@@ -102,6 +102,14 @@ def _thetau(R: FloatArray) -> FloatArray:
     return theta * u
 
 
+def quaternion_wxyz(R: ArrayLike) -> FloatArray:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation matrix (MuJoCo's order)."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(np.asarray(R, dtype=float)[:3, :3]).as_quat()
+    return np.array([w, x, y, z])
+
+
 def thetau_from_rotation(R: ArrayLike) -> FloatArray:
     r"""θu vector of a rotation matrix, θ ∈ [0, π].
 
