@@ -11,11 +11,11 @@ SERVO_OUT ?= out/bench_servo
 BENCH_ARGS ?=
 export MUJOCO_GL ?= egl
 
-.PHONY: demo bench-servo test venv clean
+.PHONY: demo bench-servo test venv clean docs
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet --upgrade pip "setuptools>=77"
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/activate
 	$(BIN)/python -m pip install --quiet -e ".[test]"
@@ -36,3 +36,7 @@ test: venv
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis
+
+docs: venv
+	$(BIN)/python -m mkdocs build --strict --site-dir site
+	@echo "site: site/index.html"

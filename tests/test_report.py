@@ -218,3 +218,16 @@ def test_corrupt_trace_does_not_break_report(tmp_path: Path) -> None:
     with pytest.warns(UserWarning):
         text = write_report(tmp_path, results, []).read_text()
     assert "ViSP tutorial S1" in text and "classic_visp_s1_error.png" not in text
+
+
+def test_roll_paragraph_states_only_what_the_records_say() -> None:
+    from visuomotor.bench.report import _roll_summary
+
+    cell = {(180.0, "ibvs_current"): {"success": False, "status": "features_lost", "max_retreat_m": 4.2},
+            (180.0, "pbvs"): {"success": True, "status": "converged", "max_retreat_m": 0.0}}
+    text = _roll_summary(cell, ["ibvs_current", "pbvs"], [90.0, 180.0])
+    assert "IBVS (current L) failed (features_lost), max retreat 4.200 m" in text
+    assert "PBVS converged" in text
+    flipped = {(180.0, "ibvs_current"): {"success": True, "status": "converged", "max_retreat_m": 0.01}}
+    assert "failed" not in _roll_summary(flipped, ["ibvs_current"], [180.0])
+    assert _roll_summary({}, [], []) == ""

@@ -195,6 +195,14 @@ def _section_heightmaps(out: Path, res: dict[str, Any]) -> list[Any]:
     return blocks
 
 
+def _num_or_none(x: Any) -> float | None:
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return None
+    return f if np.isfinite(f) else None
+
+
 def _section_workspace(out: Path, res: dict[str, Any]) -> list[Any]:
     from visuomotor.bench.contact import BOUNDED, THESIS_TABLE_4_6
     from visuomotor.rl.train import read_monitor
@@ -214,10 +222,17 @@ def _section_workspace(out: Path, res: dict[str, Any]) -> list[Any]:
             r = v[f"{conv}_s{s}"]
             rows.append([f"boundary s = {s} ({conv} convention)", fmt(r["volume_m3"], ".3e"), fmt(r["ratio"], ".2f"),
                          fmt(r["alpha_radius_m"], ".3g"), th if conv == "thesis" else "—"])
+    def order(conv: str) -> str:
+        a, b = _num_or_none(v[f"{conv}_s0.1"]["volume_m3"]), _num_or_none(v[f"{conv}_s0.4"]["volume_m3"])
+        if a is None or b is None:
+            return "not measured"
+        return "V(0.1) ≥ V(0.4)" if a >= b else "V(0.1) < V(0.4)"
+
     blocks.append(Table(["region", "volume (m³)", "÷ hull", "alpha radius (m)", "thesis (m³)"], rows,
-                        "MATLAB semantics: s = 0 is the hull and a larger s is tighter, so V(0.1) ≥ V(0.4); the "
-                        "thesis reports the reverse ordering (errata A11), which the 'thesis' convention (s → 1 − s) "
-                        "reproduces. The case-3 runs below use the MATLAB convention."))
+                        "MATLAB semantics: s = 0 is the hull and a larger s is tighter. Measured here: "
+                        f"{order('matlab')} with the MATLAB convention, {order('thesis')} with the 'thesis' "
+                        "convention (s → 1 − s); the thesis prints V(0.1) < V(0.4) (errata A11). The case-3 runs "
+                        "below use the MATLAB convention."))
     plt = _plt()
     from visuomotor.contact.demonstrations import load_episodes
 
@@ -263,7 +278,7 @@ def _section_workspace(out: Path, res: dict[str, Any]) -> list[Any]:
         blocks.append(Table(["bound", "slicing", "deviation", "progress", "contact/force", "overall return", "success",
                              "RMSE mm", "thesis (slicing / deviation / contact-force / overall)"], rows,
                             f"Mean cumulative reward terms over {res['config']['trials']} randomized trials (Table 4.6). "
-                            "Our reward preset differs from the thesis' (see the README), so only the ordering is "
+                            "Our reward preset differs from the thesis' (see docs/contact.md), so only the ordering is "
                             "comparable."))
         fig, ax = plt.subplots(figsize=(8, 3.6))
         names = [n for n in BOUNDED if n in bt]

@@ -10,11 +10,8 @@ numbers do not meet.
 
 from __future__ import annotations
 
-import html
 import math
-import os
 import re
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -25,8 +22,24 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from visuomotor.bench.cases import Case
-from visuomotor.bench.stats import wilson_interval
-from visuomotor.io import chmod_default, write_text_atomic
+from visuomotor.stats import wilson_interval
+from visuomotor.io import write_text_atomic
+from visuomotor.reporting import (  # re-exported: the bench reports import them from here
+    Block,
+    Bullets,
+    Cell,
+    Code,
+    Heading,
+    Image,
+    Para,
+    Table,
+    _num,
+    _slug,
+    fmt,
+    render_html,
+    render_markdown,
+)
+from visuomotor.reporting import save_png as _save_png
 
 DASH = "—"
 DPI = 110
@@ -68,22 +81,6 @@ SIM_TARGET_STEPS_PER_S = 20_000.0
 
 
 # ==== numbers ======================================================================================================
-def _num(v: Any) -> float | None:
-    """``v`` as a finite float, else ``None``."""
-    if v is None or isinstance(v, bool):
-        return None
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return None
-    return f if math.isfinite(f) else None
-
-
-def fmt(v: Any, spec: str = ".3g", unit: str = "") -> str:
-    f = _num(v)
-    return DASH if f is None else f"{f:{spec}}{unit}"
-
-
 def _mean(values: Iterable[Any]) -> float | None:
     arr = [f for f in (_num(v) for v in values) if f is not None]
     return float(np.mean(arr)) if arr else None
@@ -115,153 +112,6 @@ def _name(label: str) -> str:
 
 def _ok(rec: dict[str, Any] | None) -> bool:
     return bool(rec and rec.get("success"))
-
-
-# ==== block model ==================================================================================================
-@dataclass
-class Cell:
-    text: str
-    kind: str = ""  # "", "good", "bad", "warn", "muted"
-
-
-@dataclass
-class Heading:
-    text: str
-    level: int = 2
-    anchor: str = ""
-
-
-@dataclass
-class Para:
-    text: str
-    kind: str = ""  # "", "note", "warn", "good"
-
-
-@dataclass
-class Bullets:
-    items: list[str]
-
-
-@dataclass
-class Code:
-    text: str
-
-
-@dataclass
-class Table:
-    columns: list[str]
-    rows: list[list[str | Cell]]
-    caption: str = ""
-
-
-@dataclass
-class Image:
-    src: str  # relative to the report
-    caption: str = ""
-
-
-Block = Heading | Para | Bullets | Code | Table | Image
-
-
-def _slug(text: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "section"
-
-
-def _cell(c: str | Cell) -> Cell:
-    return c if isinstance(c, Cell) else Cell(str(c))
-
-
-def _inline_html(text: str) -> str:
-    """Escape, then render the two inline marks the report uses: ``code`` and **bold**."""
-    s = html.escape(text, quote=False)
-    s = re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", s)
-
-
-def _md_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def render_markdown(blocks: list[Block]) -> str:
-    out: list[str] = []
-    for b in blocks:
-        if isinstance(b, Heading):
-            out.append(f"{'#' * b.level} {b.text}")
-        elif isinstance(b, Para):
-            prefix = {"warn": "> **⚠** ", "note": "> ", "good": "> ✓ "}.get(b.kind, "")
-            out.append(prefix + b.text)
-        elif isinstance(b, Bullets):
-            out.append("\n".join(f"- {item}" for item in b.items))
-        elif isinstance(b, Code):
-            out.append(f"```\n{b.text}\n```")
-        elif isinstance(b, Table):
-            lines = [f"*{b.caption}*", ""] if b.caption else []
-            lines.append("| " + " | ".join(_md_cell(c) for c in b.columns) + " |")
-            lines.append("|" + "|".join("---" for _ in b.columns) + "|")
-            for row in b.rows:
-                lines.append("| " + " | ".join(_md_cell(_cell(c).text) for c in row) + " |")
-            out.append("\n".join(lines))
-        elif isinstance(b, Image):
-            out.append(f"![{b.caption}]({b.src})" + (f"\n\n*{b.caption}*" if b.caption else ""))
-    return "\n\n".join(out) + "\n"
-
-
-_CSS = """
-body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;
-color:#222;line-height:1.45}
-h1{border-bottom:2px solid #333;padding-bottom:.2em}h2{border-bottom:1px solid #ccc;margin-top:2em;padding-bottom:.15em}
-table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.88em}
-th,td{border:1px solid #ccc;padding:.25em .55em;text-align:right;white-space:nowrap}
-th{background:#f0f0f0}td:first-child,th:first-child{text-align:left}
-tr:nth-child(even) td{background:#fafafa}
-caption{caption-side:top;text-align:left;font-style:italic;padding:.2em 0;white-space:normal}
-td.good{color:#176317}td.bad{color:#b00020;font-weight:600}td.warn{color:#a05a00}td.muted{color:#888}
-p.note{background:#f4f7fb;border-left:4px solid #7a9cc6;padding:.4em .8em}
-p.warn{background:#fff4f0;border-left:4px solid #d9480f;padding:.4em .8em;font-weight:600}
-p.good{background:#f2faf2;border-left:4px solid #2f9e44;padding:.4em .8em}
-figure{margin:1em 0 1.6em}figure img{max-width:100%;border:1px solid #ddd}
-figcaption{font-size:.9em;color:#444;font-style:italic}
-code,pre{background:#f4f4f4;border-radius:3px}code{padding:0 .25em}pre{padding:.6em .8em;overflow-x:auto}
-nav ul{columns:2}
-"""
-
-
-def render_html(blocks: list[Block], title: str) -> str:
-    body: list[str] = []
-    toc = [b for b in blocks if isinstance(b, Heading) and b.level == 2]
-    for b in blocks:
-        if isinstance(b, Heading):
-            anchor = b.anchor or _slug(b.text)
-            body.append(f'<h{b.level} id="{anchor}">{_inline_html(b.text)}</h{b.level}>')
-            if b.level == 1 and toc:
-                links = "".join(f'<li><a href="#{h.anchor or _slug(h.text)}">{_inline_html(h.text)}</a></li>'
-                                for h in toc)
-                body.append(f"<nav><ul>{links}</ul></nav>")
-        elif isinstance(b, Para):
-            cls = f' class="{b.kind}"' if b.kind else ""
-            body.append(f"<p{cls}>{_inline_html(b.text)}</p>")
-        elif isinstance(b, Bullets):
-            body.append("<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b.items) + "</ul>")
-        elif isinstance(b, Code):
-            body.append(f"<pre><code>{html.escape(b.text)}</code></pre>")
-        elif isinstance(b, Table):
-            parts = ["<table>"]
-            if b.caption:
-                parts.append(f"<caption>{_inline_html(b.caption)}</caption>")
-            parts.append("<tr>" + "".join(f"<th>{_inline_html(c)}</th>" for c in b.columns) + "</tr>")
-            for row in b.rows:
-                tds = []
-                for c in map(_cell, row):
-                    cls = f' class="{c.kind}"' if c.kind else ""
-                    tds.append(f"<td{cls}>{_inline_html(c.text)}</td>")
-                parts.append("<tr>" + "".join(tds) + "</tr>")
-            parts.append("</table>")
-            body.append("".join(parts))
-        elif isinstance(b, Image):
-            cap = f"<figcaption>{_inline_html(b.caption)}</figcaption>" if b.caption else ""
-            body.append(f'<figure><img src="{html.escape(b.src)}" alt="{html.escape(b.caption)}">{cap}</figure>')
-    return (f'<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n<title>{html.escape(title)}</title>\n'
-            f"<style>{_CSS}</style>\n</head>\n<body>\n" + "\n".join(body) + "\n</body>\n</html>\n")
 
 
 # ==== context: records, cases, traces, figures =====================================================================
@@ -307,20 +157,6 @@ class _Ctx:
             return [Para(f"Figure `{name}` could not be drawn: {exc!r}", "warn")]
         self.figures.append(rel)
         return [Image(rel, caption)]
-
-
-def _save_png(fig: Figure, path: Path) -> str:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format="png", dpi=DPI, bbox_inches="tight")
-        chmod_default(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return f"figures/{path.name}"
 
 
 def _color(label: str) -> str:
@@ -494,6 +330,22 @@ def _section_classic(ctx: _Ctx) -> list[Block]:
     return blocks
 
 
+def _roll_summary(cell: dict[tuple[Any, Any], dict[str, Any]], methods: list[str], rolls: list[Any]) -> str:
+    """What the runs at the largest roll did, from their records only (status and max retreat)."""
+    if not rolls:
+        return ""
+    top = rolls[-1]
+    parts = []
+    for m in methods:
+        rec = cell.get((top, m))
+        if rec is None:
+            continue
+        retreat = _num(rec.get("max_retreat_m"))
+        what = "converged" if _ok(rec) else f"failed ({rec.get('status', '?')})"
+        parts.append(f"{_name(m)} {what}" + (f", max retreat {retreat:.3f} m" if retreat is not None else ""))
+    return f" Measured at {top:g}°: " + "; ".join(parts) + "." if parts else ""
+
+
 def _classic_roll(ctx: _Ctx, recs: list[dict[str, Any]]) -> list[Block]:
     if not recs:
         return []
@@ -510,9 +362,7 @@ def _classic_roll(ctx: _Ctx, recs: list[dict[str, Any]]) -> list[Block]:
     blocks: list[Block] = [
         Heading("Rotation about the optical axis (Chaumette conundrum)", 3),
         Para("Free camera, ViSP square of 0.1 m seen at 1 m, initial pose rotated by the roll angle about the "
-             "optical axis. IBVS with the current interaction matrix retreats along the optical axis (to infinity at "
-             "180°), IBVS with the desired one moves towards the target and loses it; the 2.5-D / pose-based laws "
-             "rotate in place."),
+             "optical axis." + _roll_summary(cell, methods, rolls)),
         Table(["roll"] + [_name(m) for m in methods], rows,
               "Status, iterations and max retreat beyond the initial/desired depth (m) per roll angle × method."),
     ]
@@ -581,8 +431,7 @@ def _classic_depth(ctx: _Ctx, recs: list[dict[str, Any]]) -> list[Block]:
         ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.02, 0.5))
 
     return ctx.figure("classic_roll_180_depth.png", (9.0, 4.2), draw,
-                      "Target depth vs iteration at a 180° roll: IBVS (current L) retreats, IBVS (desired L) "
-                      "moves into the target until the features leave the image.")
+                      "Target depth vs iteration at a 180° roll per method (× = the run ended in failure).")
 
 
 def _classic_fov(ctx: _Ctx, recs: list[dict[str, Any]]) -> list[Block]:
@@ -981,10 +830,8 @@ def _section_random(ctx: _Ctx, summary: list[dict[str, Any]]) -> list[Block]:
         Table(["level"] + [_name(m) for m in methods], t2,
               "Median final position error of the successful runs (mm) · median camera path (m)."),
         Para("The final errors are those left when the image error first satisfies the stop rule Σe² < 1e-4 "
-             "(the ViSP tutorial threshold). For a 0.12 m tag at 0.6 m that rule still allows centimetres along "
-             "the weakly observable translation/rotation direction; every law keeps converging to the true goal "
-             "(the error shrinks ~10× per 100× tighter threshold), and the laws differ in how fast they remove that "
-             "last component (slowest: the partitioned law), not in where they end."),
+             "(the ViSP tutorial threshold). For a 0.12 m tag at 0.6 m that rule allows centimetre pose errors along "
+             "the weakly observable translation/rotation direction; tighten `stop.error_sq_below` for precision."),
     ]
     series = {m: {} for m in methods}  # method → axis → [(value, summary row)]
     for (lev, m), s in cell.items():

@@ -697,7 +697,8 @@ class Cell:
     """A compiled, running disassembly cell (see the module docstring).
 
     Args:
-        pack, setup: the pack model and the cell set-up.
+        pack: the pack model.
+        setup: the cell set-up.
         state: removed / relocated parts at the start.
         active: pack items simulated as dynamic bodies.
         seed: seeds the sensor noise.

@@ -60,7 +60,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from visuomotor._jit import jit
@@ -590,11 +590,45 @@ class VisualServoEnv(gym.Env[dict[str, FloatArray], FloatArray]):
         return self.robot.kinematics(self.q)
 
     # ------------------------------------------------------------------------------------------ API
+    def start_pose(self) -> dict[str, list[float] | list[list[float]]]:
+        """The current episode's start as ``reset(options={"start": ...})`` takes it: joints ``q`` (rad) and the
+        tag's world pose ``wMo`` (4 × 4, m)."""
+        return {"q": self._q0.tolist(), "wMo": self.wMo.tolist()}
+
+    def start_visible(self, q: ArrayLike, wMo: ArrayLike) -> bool:
+        """``True`` when all four tag corners are in front of the camera at ``q`` and at least ``border`` inside
+        the image of the true camera (the start condition of every episode)."""
+        cMo = _inverse(self.robot.fk(np.asarray(q, dtype=float)) @ self.eMc) @ np.asarray(wMo, dtype=float)
+        uv, Z = self.camera.project(self.points @ cMo[:3, :3].T + cMo[:3, 3])
+        return bool(np.all(Z > _MIN_DEPTH) and self._inside(uv))
+
+    def _set_start(self, start: dict[str, Any]) -> None:
+        try:
+            q = np.asarray(start["q"], dtype=float).reshape(self.n)
+            wMo = np.asarray(start["wMo"], dtype=float).reshape(4, 4)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"options['start'] needs 'q' ({self.n} joint angles, rad) and 'wMo' (4 × 4 pose): {exc}") from exc
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(wMo))):
+            raise ValueError("options['start'] must be finite")
+        if np.any(q <= self._q_lo) or np.any(q >= self._q_hi):
+            raise ValueError(f"options['start']['q'] must be within the joint limits less the margin: "
+                             f"[{self._q_lo.round(3).tolist()}, {self._q_hi.round(3).tolist()}] rad")
+        if not self.start_visible(q, wMo):
+            raise ValueError("options['start']: the tag is not fully visible from q (every corner in front of the "
+                             f"camera and {self.cfg.border:.0%} inside the image)")
+        self.q, self.wMo = q.copy(), wMo.copy()
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, FloatArray], dict[str, Any]]:
+        """Draw an episode. ``options={"start": {"q": …, "wMo": …}}`` fixes the start (joints and tag pose, e.g.
+        from :meth:`start_pose`) and draws only the domain (miscalibration, pixel noise) from ``seed``."""
         super().reset(seed=seed)
         self._sample_goal()
         self._sample_domain()
-        self._sample_start()
+        if options and options.get("start") is not None:
+            self._set_start(options["start"])
+        else:
+            self._sample_start()
+        self._q0 = self.q.copy()
         self._cMo_prev = None
         self.steps = 0
         self._noise_i = self._noise.shape[0]  # noise is drawn anew from this episode's generator state

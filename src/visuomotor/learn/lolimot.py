@@ -133,7 +133,8 @@ class LolimotRegressor:
         validation_fraction: share of the training data held out to select the number of models (0: none).
         select: ``"validation"`` keeps the number of models with the lowest validation RMSE, ``"last"`` keeps all.
         shared_partition: one partition for all outputs instead of one tree per output.
-        premise_idx / consequent_idx: input columns for the partition / for the local linear models.
+        premise_idx: input columns for the partition.
+        consequent_idx: input columns for the local linear models.
         premise_transform: ``(q, d)`` matrix ``T``; the partition acts on ``z = T x`` (all ``d`` inputs) instead
             of on input columns (exclusive with ``premise_idx``). Stored with the model.
         refit: ``"local"`` (Nelles: only the two new models are estimated after a split) or ``"global"``

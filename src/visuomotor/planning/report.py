@@ -32,18 +32,18 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from visuomotor.bench.report import (
+from visuomotor.reporting import (
     Bullets,
     Cell,
     Heading,
     Image,
     Para,
     Table,
-    _save_png,
     fmt,
     render_html,
     render_markdown,
 )
+from visuomotor.reporting import save_png as _save_png
 from visuomotor.io import write_text_atomic
 from visuomotor.planning.allocation import OPERATOR
 from visuomotor.planning.plan import Plan, StepInfo, Task

@@ -3,8 +3,10 @@ r"""Evaluation of trained AORLD policies and the classical experts on the same s
 Every method is rolled out deterministically from ``env.reset(seed=s)`` for the same seeds ``s``, so start pose,
 target pose, miscalibration and pixel-noise level are identical across methods. Metrics per episode:
 
-* ``rmse_2d_px`` — RMS over the episode of the true corner error (pixels, all 8 components);
-* ``error_range_px`` — max − min of the corner-error components over the episode (pixels);
+* ``rmse_2d_px`` — RMS over the episode of the true corner error (pixels, all 8 components); ``rmse_2d_norm`` the
+  same in normalized image coordinates (pixels / focal length, the unit of Table 3.2);
+* ``error_range_px`` — max − min of the corner-error components over the episode (pixels); ``error_min_norm`` /
+  ``error_max_norm`` its ends in normalized coordinates (Table 3.2's "feature error range");
 * ``position_rmse_m`` / ``orientation_rmse_rad`` — RMS over the episode of the camera's position / rotation
   (‖θu‖) error to the goal pose;
 * ``final_position_error_m`` — camera distance to the goal pose at the end; ``camera_path_m`` — distance the
@@ -12,6 +14,7 @@ target pose, miscalibration and pixel-noise level are identical across methods. 
 * ``manipulability_mean`` / ``_min`` / ``_max``;
 * ``iterations`` — first step at which the RMS corner error is below ``converged_px`` (2 px), ``None`` if never;
 * ``return`` — the episode return ("average reward" of the thesis is its mean over episodes);
+* ``failure`` — ``True`` when the episode terminated (features lost, joint limit, low manipulability);
 * ``termination`` — failure reason or ``""`` when the episode ran to the step limit.
 """
 
@@ -26,7 +29,8 @@ import numpy as np
 from visuomotor.envs.visual_servo import EXPERTS
 
 Policy = Callable[[dict[str, np.ndarray], Any], np.ndarray]
-METRICS = ("return", "rmse_2d_px", "error_range_px", "position_rmse_m", "orientation_rmse_rad",
+METRICS = ("return", "rmse_2d_px", "rmse_2d_norm", "error_range_px", "error_min_norm", "error_max_norm",
+           "position_rmse_m", "orientation_rmse_rad",
            "final_position_error_m", "camera_path_m", "manipulability_mean", "manipulability_min",
            "manipulability_max", "iterations")
 
@@ -37,15 +41,18 @@ def expert_policy(name: str) -> Policy:
     return lambda obs, env: env.unwrapped.expert_action(name)
 
 
-def model_policy(model: Any) -> Policy:
-    if hasattr(model, "bounded_predict"):
-        return lambda obs, env: model.bounded_predict(obs)
+def model_policy(model: Any, deploy: str = "bounded") -> Policy:
+    """The deterministic policy of a trained model with the ``deploy`` action rule (``bounded`` or ``free``,
+    :meth:`visuomotor.rl.aorld.AORLDTD3.deployed_predict`)."""
+    if hasattr(model, "deployed_predict"):
+        return lambda obs, env: model.deployed_predict(obs, deploy)
     return lambda obs, env: model.predict(obs, deterministic=True)[0]
 
 
-def rollout(env: Any, policy: Policy, seed: int, converged_px: float = 2.0) -> dict[str, Any]:
-    """One deterministic episode; returns the metrics above and per-step traces."""
-    obs, info = env.reset(seed=int(seed))
+def rollout(env: Any, policy: Policy, seed: int, converged_px: float = 2.0,
+            options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One deterministic episode from ``env.reset(seed=seed, options=options)``; the metrics above and traces."""
+    obs, info = env.reset(seed=int(seed), options=options)
     base = env.unwrapped
     err, pos, rot, w, rew, cam = [], [], [], [], [], []
     uv_hist = []
@@ -72,9 +79,13 @@ def rollout(env: Any, policy: Policy, seed: int, converged_px: float = 2.0) -> d
     rms_t = np.sqrt(np.mean(E**2, axis=1))
     below = np.nonzero(rms_t < converged_px)[0]
     path = np.sum(np.linalg.norm(np.diff(np.array(cam), axis=0), axis=1))
+    En = E / np.tile([base.camera.px, base.camera.py], E.shape[1] // 2)
     return {
         "seed": int(seed), "return": float(np.sum(rew)), "steps": len(rew), "termination": term_reason,
+        "failure": bool(term_reason),
         "rmse_2d_px": float(np.sqrt(np.mean(E**2))), "error_range_px": float(E.max() - E.min()),
+        "rmse_2d_norm": float(np.sqrt(np.mean(En**2))), "error_min_norm": float(En.min()),
+        "error_max_norm": float(En.max()),
         "position_rmse_m": float(np.sqrt(np.mean(np.square(pos)))),
         "orientation_rmse_rad": float(np.sqrt(np.mean(np.square(rot)))),
         "final_position_error_m": float(pos[-1]), "camera_path_m": float(path),
@@ -97,8 +108,9 @@ def summarize(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def load_run_policy(run_dir: str | Path) -> tuple[Policy, Any]:
-    """(policy, env) of a training run folder (its config decides the env wrapper, e.g. residual)."""
+def load_run_policy(run_dir: str | Path, deploy: str | None = None) -> tuple[Policy, Any]:
+    """(policy, env) of a training run folder (its config decides the env wrapper, e.g. residual); ``deploy``
+    defaults to the run's own ``deploy`` setting."""
     from visuomotor.rl.aorld import AORLDTD3
     from visuomotor.rl.train import TrainConfig, make_env
 
@@ -111,7 +123,7 @@ def load_run_policy(run_dir: str | Path) -> tuple[Policy, Any]:
     if not model_path.exists():
         raise FileNotFoundError(f"no model.zip in {run_dir} or its checkpoints/")
     model = AORLDTD3.load(model_path, device="cpu")
-    return model_policy(model), env
+    return model_policy(model, deploy or cfg.deploy), env
 
 
 def evaluate(methods: dict[str, tuple[Policy, Any]], seeds: list[int], keep_traces: int = 1) -> dict[str, Any]:

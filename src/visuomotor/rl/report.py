@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from visuomotor.bench.report import Bullets, Heading, Image, Para, Table, render_html, render_markdown
+from visuomotor.reporting import Bullets, Heading, Image, Para, Table, render_html, render_markdown
 from visuomotor.io import write_text_atomic
 
 COLORS = {"none": "#444444", "cl": "#1f77b4", "hl": "#d62728", "hf": "#2ca02c", "hp": "#9467bd",
@@ -56,7 +56,7 @@ def _curves(out: Path, data: dict[str, Any]) -> dict[str, list[tuple[np.ndarray,
             continue
         steps = np.array([e["steps"] for e in eps])
         r = np.array([e["r"] for e in eps])
-        curves.setdefault(res["summary"]["variant"], []).append((steps, _moving(r, w)))
+        curves.setdefault(res.get("label", res["summary"]["variant"]), []).append((steps, _moving(r, w)))
     return curves
 
 
@@ -290,3 +290,107 @@ def write_eval_report(results: dict[str, Any], out: str | Path, title: str = "Vi
         plt.close(fig)
     write_text_atomic(out / "report.md", render_markdown(blocks))
     write_text_atomic(out / "report.html", render_html(blocks, title))
+
+
+def write_table32_report(res: dict[str, Any], out: str | Path) -> None:
+    """Report of :func:`visuomotor.rl.table32.evaluate_protocol`: our Table 3.2 beside the thesis', the average
+    reward with its intervals and the improvement over the best expert per training seed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from visuomotor.rl.table32 import THESIS_TABLE32
+
+    out = Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    cfg = res["config"]
+    best = res["best_expert"]
+    rows_src = [(NAMES.get(k, k.upper()), v["summary"], v["summary"]["return"]) for k, v in res["experts"].items()]
+    rows_src += [(k, v["summary"], v["summary"]["return_seed_mean"]) for k, v in res["groups"].items()]
+
+    def row(name: str, s: dict[str, Any], ret: float, ci: list[Any]) -> list[str]:
+        ci_txt = f" [{ci[0]:.1f}, {ci[1]:.1f}]" if ci and ci[0] is not None else ""
+        f = s["failures"]
+        return [name, f"{ret:.1f}{ci_txt}", f"{(ret - best['return']) / abs(best['return']):+.1%}",
+                f"{f['k']}/{f['n']}", _fmt(s["rmse_2d_norm"], ".4f"),
+                f"[{_fmt(s['error_min_norm'], '.2f')}, {_fmt(s['error_max_norm'], '.2f')}]",
+                _fmt(s["position_rmse_m"], ".3f"), _fmt(s["orientation_rmse_deg"], ".2f"), _fmt(s["camera_path_m"], ".3f"),
+                _fmt(s["manipulability_mean"], ".4f"),
+                f"[{_fmt(s['manipulability_min'], '.3f')}, {_fmt(s['manipulability_max'], '.3f')}]",
+                _fmt(s["iterations"], ".0f")]
+
+    header = ["method", "avg. reward [95 % CI]", "vs best expert", "failures", "RMSE 2-D (norm.)", "feature error range",
+              "RMSE pos. (m)", "RMSE orient. (°)", "camera path (m)", "manip. mean", "manip. min/max (mean)",
+              "iterations (< 2 px)"]
+    ours = [row(n, s, r, s.get("return_ci95", [None, None])) for n, s, r in rows_src]
+    ref = THESIS_TABLE32["HDVS"]["return"]
+    thesis = [[k, f"{v['return']:.2f}", f"{(v['return'] - ref) / abs(ref):+.1%} vs HDVS", "—", f"{v['rmse_2d_norm']:.4f}",
+               f"[{v['error_range'][0]:.2f}, {v['error_range'][1]:.2f}]", f"{v['position_rmse_m']:.3f}",
+               f"{v['orientation_rmse_deg']:.2f}", f"{v['camera_path_m']:.3f}", f"{v['manipulability_mean']:.4f}",
+               f"[{v['manipulability_range'][0]:.3f}, {v['manipulability_range'][1]:.3f}]", str(v["iterations"])]
+              for k, v in THESIS_TABLE32.items()]
+    # figure 1: average reward with intervals
+    fig, ax = plt.subplots(figsize=(9, 0.45 * len(rows_src) + 1.2))
+    ys = np.arange(len(rows_src))[::-1]
+    for y, (name, s, r) in zip(ys, rows_src):
+        ci = s.get("return_ci95") or [None, None]
+        err = None if ci[0] is None else [[r - ci[0]], [ci[1] - r]]
+        ax.barh(y, r, color="#9467bd" if name not in ("IBVS", "PBVS", "HDVS") else "#17becf", xerr=err, capsize=3)
+    ax.axvline(best["return"], color="k", lw=1, ls="--", label=f"best expert ({NAMES.get(best['name'], best['name'])})")
+    ax.axvline(best["return"] + cfg["target_improvement"] * abs(best["return"]), color="g", lw=1, ls=":",
+               label=f"target (+{cfg['target_improvement']:.0%})")
+    ax.set_yticks(ys, [n for n, _, _ in rows_src], fontsize=7)
+    ax.set_xlabel("average reward (mean episode return)")
+    ax.legend(fontsize=7, loc="lower left")
+    ax.grid(alpha=0.3, axis="x")
+    fig.tight_layout()
+    fig.savefig(out / "figures" / "average_reward.png", dpi=110)
+    plt.close(fig)
+    # figure 2: improvement per seed
+    blocks: list[Any] = []
+    if res["groups"]:
+        fig, ax = plt.subplots(figsize=(9, 0.45 * len(res["groups"]) + 1.2))
+        labels = list(res["groups"])
+        for y, k in zip(np.arange(len(labels))[::-1], labels):
+            imp = list(res["groups"][k]["summary"]["improvement_per_seed"].values())
+            ax.scatter(np.array(imp) * 100, np.full(len(imp), y), color="#9467bd")
+        ax.axvline(cfg["target_improvement"] * 100, color="g", ls=":", lw=1)
+        ax.axvline(0, color="k", ls="--", lw=1)
+        ax.set_yticks(np.arange(len(labels))[::-1], labels, fontsize=7)
+        ax.set_xlabel("improvement over the best expert per training seed (%)")
+        ax.grid(alpha=0.3, axis="x")
+        fig.tight_layout()
+        fig.savefig(out / "figures" / "improvement_per_seed.png", dpi=110)
+        plt.close(fig)
+    v = res["verdict"]
+    met = v["groups_meeting_target"]
+    verdict = (f"Target (≥ {cfg['target_improvement']:.0%} more average reward than the best expert in ≥ {cfg['min_seeds']} "
+               f"seeds, no failure): **{'met' if met else 'missed'}**"
+               + (f" by {', '.join(met)}." if met else "."))
+    if res["groups"]:
+        g = res["groups"][v["best_group"]]["summary"]
+        verdict += (f" Best group: {v['best_group']}, {g['return_seed_mean']:.1f} ({g['improvement']:+.1%}), "
+                    f"{g['seeds_meeting']}/{g['seeds']} seeds at the target, {g['failures']['k']} failures.")
+    seed_rows = []
+    for k, grp in res["groups"].items():
+        for sd, rec in grp["seeds"].items():
+            s = rec["summary"]
+            seed_rows.append([k, sd, f"{s['return']:.1f}", f"{s['improvement']:+.1%}", f"{s['failures']['k']}/{s['failures']['n']}",
+                              ", ".join(f"{c} {n}" for c, n in s["failure_causes"].items()) or "—"])
+    blocks += [Heading("Thesis Table 3.2 protocol", 1),
+               Para(f"{cfg['starts']} random start poses with all four features visible × {cfg['trials']} trials "
+                    f"(miscalibration and pixel noise redrawn per trial, identical for every method); protocol seed "
+                    f"{cfg['seed']}. Expert intervals: bootstrap over the {cfg['starts'] * cfg['trials']} episodes; "
+                    "trained groups: the mean over training seeds with a bootstrap interval over seeds. "
+                    "[bounded] = the action rule the run trained under, [free] = the actor's own action."),
+               Para(verdict),
+               Table(header, ours, "Ours (means over the episodes; a group pools its seeds)."),
+               Table(header, thesis, "Thesis Table 3.2 as printed (50 trials; its reward scale is its own)."),
+               Image("figures/average_reward.png", "Average reward with 95 % intervals.")]
+    if res["groups"]:
+        blocks += [Image("figures/improvement_per_seed.png", "Improvement over the best expert, one dot per seed."),
+                   Table(["group", "seed", "avg. reward", "vs best expert", "failures", "causes"], seed_rows,
+                         "Per training seed.")]
+    write_text_atomic(out / "report.md", render_markdown(blocks))
+    write_text_atomic(out / "report.html", render_html(blocks, "Table 3.2 protocol"))

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from visuomotor.io import write_json_atomic
 from visuomotor.jobs import Backend, execute_jobs
@@ -38,7 +38,11 @@ from visuomotor.jobs import Backend, execute_jobs
 class SweepConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    variants: list[str] = Field(default_factory=lambda: ["none", "cl", "hl", "hf", "hp", "residual"])
+    variants: list[str] = Field(default_factory=lambda: ["none", "cl", "hl", "hf", "hp", "residual"],
+                                description="variants of RUN_VARIANTS or labels of 'configs'")
+    configs: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="named configurations: label → TrainConfig fields (with 'variant'), e.g. "
+                                          "{'hp-boost3': {'variant': 'hp', 'relax': 'boost', 'relax_max': 3}}")
     seeds: list[int] = Field(default_factory=lambda: [0, 1, 2, 3, 4])
     algo: Literal["td3", "ddpg"] = "td3"
     total_timesteps: int = Field(30_000, ge=1, le=100_000_000)
@@ -52,15 +56,23 @@ class SweepConfig(BaseModel):
     workers: int = Field(2, ge=1, le=1024)
     ray_address: str | None = None
 
-    @field_validator("variants")
-    @classmethod
-    def _variants(cls, v: list[str]) -> list[str]:
+    @model_validator(mode="after")
+    def _variants(self) -> "SweepConfig":
         from visuomotor.rl.train import RUN_VARIANTS
 
-        bad = [x for x in v if x not in RUN_VARIANTS]
-        if bad or not v:
-            raise ValueError(f"variants must be a non-empty subset of {RUN_VARIANTS}, got {v}")
-        return v
+        bad = [x for x in self.variants if x not in RUN_VARIANTS and x not in self.configs]
+        if bad or not self.variants or len(set(self.variants)) != len(self.variants):
+            raise ValueError(f"variants must be distinct names of {RUN_VARIANTS} or of 'configs' "
+                             f"({sorted(self.configs)}), got {self.variants}")
+        for label, fields in self.configs.items():
+            if label in RUN_VARIANTS or fields.get("variant") not in RUN_VARIANTS:
+                raise ValueError(f"configs[{label!r}] needs a label that is not a variant name and a 'variant' of "
+                                 f"{RUN_VARIANTS}")
+        return self
+
+    def run_fields(self, label: str) -> dict[str, Any]:
+        """TrainConfig fields of one sweep entry (a variant, or a named configuration)."""
+        return dict(self.configs[label]) if label in self.configs else {"variant": label}
 
     @field_validator("seeds", "eval_seeds")
     @classmethod
@@ -137,7 +149,7 @@ def aggregate(cfg: SweepConfig, results: dict[str, dict[str, Any]], experts: dic
     threshold_train = float(experts[best_expert]["return"]["mean"]) if cfg.threshold is None else float(cfg.threshold)
     per_variant: dict[str, Any] = {}
     for v in cfg.variants:
-        names = [k for k in results if results[k]["summary"]["variant"] == v]
+        names = [k for k in results if results[k].get("label", results[k]["summary"]["variant"]) == v]
         runs = [results[k] for k in names]
         train_steps = [float(h) if (h := _first_hit_train(out / "runs" / k / "monitor.csv", threshold_train, cfg.window)) is not None
                        else float("inf") for k in names]
@@ -216,13 +228,16 @@ def run_sweep(cfg: SweepConfig, out: str | Path, progress: bool = True) -> dict[
     for v in cfg.variants:
         for s in cfg.seeds:
             name = f"{cfg.algo}-{v}-s{s}"
-            tc = {**cfg.train, "algo": cfg.algo, "variant": v, "seed": s, "total_timesteps": cfg.total_timesteps,
+            tc = {**cfg.train, **cfg.run_fields(v), "algo": cfg.algo, "seed": s, "total_timesteps": cfg.total_timesteps,
                   "preset": cfg.preset, "env": cfg.env, "threshold": threshold, "window": cfg.window}
             jobs[name] = (tc, str(out / "runs" / name))
     for tc, _ in jobs.values():
         TrainConfig(**tc)  # fail fast on a bad grid
     t0 = time.perf_counter()
     results = _execute(cfg, jobs, progress)
+    for v in cfg.variants:
+        for s in cfg.seeds:
+            results[f"{cfg.algo}-{v}-s{s}"]["label"] = v
     wall = time.perf_counter() - t0
     agg = aggregate(cfg, results, experts, threshold, out)
     data = {"config": cfg.model_dump(mode="json"), "threshold": threshold, "experts": experts,

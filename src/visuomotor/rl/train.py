@@ -93,6 +93,22 @@ class TrainConfig(BaseModel):
     residual_expert: Literal["ibvs", "pbvs", "hdvs"] = "hdvs"
     hp_mode: Literal["exact", "legacy_alg7"] = "exact"
     execute_in_bounds: bool = Field(True, description="clip executed CL/HL actions to the expert box")
+    relax: Literal["none", "margin", "boost", "free_prob"] = Field(
+        "none", description="bound relaxation schedule (visuomotor.rl.aorld): an inflated hull/box, a boosted "
+                            "consensus vertex or a share of free actions, ramped linearly in environment steps")
+    relax_max: float = Field(0.0, ge=0.0, le=4.0, description="final margin (normalized action units), boost, or "
+                                                             "free-action probability (≤ 1)")
+    region_coef: float = Field(0.0, ge=0.0, le=1e4, description="hp/hf/filter: β of the actor penalty towards the "
+                                                               "current (inflated) region; 0 = standard loss")
+    projected_actor: bool = Field(False, description="hp: the actor loss evaluates the critic at the executed "
+                                                     "(projected) action, differentiably")
+    relax_start: float = Field(0.1, ge=0.0, le=1.0, description="ramp start, fraction of total_timesteps")
+    relax_end: float = Field(0.7, ge=0.0, le=1.0, description="ramp end, fraction of total_timesteps")
+    deploy: Literal["bounded", "free"] = Field(
+        "bounded", description="action rule of the periodic evaluation and the deployed policy: the bounds the run "
+                               "trained under, or the actor's own action")
+    n_envs: int = Field(1, ge=1, le=64, description="environments stepped together (SB3 VecEnv)")
+    vec_env: Literal["dummy", "subproc"] = Field("dummy", description="dummy: in process; subproc: one process each")
     env: dict[str, Any] = Field(default_factory=dict, description="VisualServoConfig / ContactPathConfig overrides")
     threshold: float | None = Field(None, description="return that counts as 'learned' (see threshold_on)")
     threshold_on: Literal["eval", "train"] = Field(
@@ -119,6 +135,18 @@ class TrainConfig(BaseModel):
             raise ValueError(f"variant must be one of {RUN_VARIANTS}, got {self.variant!r}")
         if self.threshold_on == "eval" and self.threshold is not None and self.eval_every == 0:
             raise ValueError("threshold_on='eval' needs eval_every > 0")
+        if self.relax_end < self.relax_start:
+            raise ValueError(f"relax_end ({self.relax_end}) must be ≥ relax_start ({self.relax_start})")
+        if self.relax != "none" and self.variant in ("none", "residual"):
+            raise ValueError(f"relax needs a bounded variant (cl, hl, hf, hp, filter), got variant {self.variant!r}")
+        if self.region_coef > 0.0 and self.variant not in ("hp", "hf", "filter"):
+            raise ValueError(f"region_coef applies to the hp, hf and filter variants, got variant {self.variant!r}")
+        if self.projected_actor and (self.variant != "hp" or self.relax == "free_prob"):
+            raise ValueError("projected_actor applies to variant 'hp' with relax 'none', 'margin' or 'boost'")
+        if self.relax == "free_prob" and self.relax_max > 1.0:
+            raise ValueError(f"relax_max is a probability for relax='free_prob': within [0, 1], got {self.relax_max}")
+        if self.n_envs > 1 and (self.her or self.task != "vs"):
+            raise ValueError("n_envs > 1 is supported on the visual-servoing task without HER")
         if self.her and self.variant == "residual":
             raise ValueError("her=True does not combine with variant 'residual' (its prior follows the episode's goal)")
         if self.net_arch is not None and (not self.net_arch or any(not 1 <= h <= 4096 for h in self.net_arch)):
@@ -185,6 +213,23 @@ def make_env(cfg: TrainConfig, monitor_path: str | Path | None = None, append: b
     return Monitor(env, None if monitor_path is None else str(monitor_path), override_existing=not append)
 
 
+def make_vec_env(cfg: TrainConfig, monitor_path: str | Path | None = None, append: bool = False) -> Any:
+    """``cfg.n_envs`` copies of the run's env in an SB3 ``VecEnv`` (``dummy``: in process, ``subproc``: one process
+    each), with one ``monitor.csv`` for all of them (episodes in the order they finish). SB3 seeds copy ``i`` with
+    ``seed + i``."""
+    from stable_baselines3.common.monitor import ResultsWriter
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    single = cfg.model_copy(update={"n_envs": 1})
+    fns = [lambda: make_env(single).env for _ in range(cfg.n_envs)]  # the inner env, without its Monitor
+    venv = SubprocVecEnv(fns) if cfg.vec_env == "subproc" else DummyVecEnv(fns)
+    mon = VecMonitor(venv)
+    if monitor_path is not None:  # VecMonitor always truncates its file; a resume appends
+        mon.results_writer = ResultsWriter(str(monitor_path), header={"t_start": mon.t_start, "env_id": "vec"},
+                                           override_existing=not append)
+    return mon
+
+
 def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> Any:
     """The SB3 algorithm for ``cfg`` (AORLD TD3/DDPG)."""
     import torch as th
@@ -210,8 +255,11 @@ def build_model(cfg: TrainConfig, env: gym.Env, log_dir: Path | None = None) -> 
         variant="none" if cfg.variant == "residual" else cfg.variant, penalty_coef=cfg.penalty_coef,
         hp_mode=cfg.hp_mode, random_warmup=cfg.variant != "residual", execute_in_bounds=cfg.execute_in_bounds,
         actor_burn_in=cfg.actor_burn_in if cfg.actor_burn_in is not None else (5000 if cfg.variant == "residual" else 0),
+        relax=cfg.relax, relax_max=cfg.relax_max, region_coef=cfg.region_coef,
+        projected_actor=cfg.projected_actor, relax_start=int(round(cfg.relax_start * cfg.total_timesteps)),
+        relax_end=int(round(cfg.relax_end * cfg.total_timesteps)),
     )
-    dict_obs = isinstance(env.observation_space, gym.spaces.Dict)
+    dict_obs = isinstance(env.observation_space, gym.spaces.Dict)  # (a VecEnv has the same attribute)
     if dict_obs:
         kwargs["policy_kwargs"]["features_extractor_class"] = ObservationOnlyExtractor
     if cfg.her:
@@ -238,14 +286,14 @@ def evaluation_seeds(cfg: TrainConfig) -> list[int]:
     return list(range(cfg.eval_first_seed, cfg.eval_first_seed + cfg.eval_episodes))
 
 
-def evaluate_returns(model: Any, env: gym.Env, seeds: list[int]) -> tuple[float, float, int]:
-    """Mean and std of deterministic episode returns (deployed action rule) and the number of failures."""
+def evaluate_returns(model: Any, env: gym.Env, seeds: list[int], deploy: str = "bounded") -> tuple[float, float, int]:
+    """Mean and std of deterministic episode returns (``deploy`` action rule) and the number of failures."""
     rets, fails = [], 0
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
         total = 0.0
         while True:
-            obs, r, term, trunc, _ = env.step(model.bounded_predict(obs))
+            obs, r, term, trunc, _ = env.step(model.deployed_predict(obs, deploy))
             total += float(r)
             if term or trunc:
                 fails += int(term)
@@ -273,6 +321,8 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
             self.bar = None
             self.eval_env: gym.Env | None = None
             self.last_eval: float | None = None
+            self.last_eval_step = -1
+            self.last_checkpoint_step = -1
             for steps, r in start_returns:
                 self._episode(r, steps)
             for row in start_evals:
@@ -299,7 +349,7 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
         def _evaluate(self) -> None:
             if self.eval_env is None:
                 self.eval_env = make_env(cfg, evaluation=True)
-            mean, std, fails = evaluate_returns(self.model, self.eval_env, evaluation_seeds(cfg))
+            mean, std, fails = evaluate_returns(self.model, self.eval_env, evaluation_seeds(cfg), cfg.deploy)
             row = {"timesteps": float(self.model.num_timesteps), "mean_return": mean, "std_return": std,
                    "failures": float(fails)}
             new = not eval_csv.exists()
@@ -315,6 +365,7 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
 
                 self.bar = tqdm(total=cfg.total_timesteps, initial=self.model.num_timesteps, unit="step",
                                 desc=f"{cfg.algo}-{cfg.variant} seed {cfg.seed}", dynamic_ncols=True)
+            self.last_eval_step = self.last_checkpoint_step = self.model.num_timesteps
             if cfg.eval_every and self.model.num_timesteps == 0:
                 self._evaluate()
 
@@ -323,7 +374,9 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
                 ep = info.get("episode")
                 if ep is not None:
                     self._episode(float(ep["r"]), self.model.num_timesteps)
-            if cfg.eval_every and self.model.num_timesteps % cfg.eval_every == 0:
+            t = self.model.num_timesteps  # with n_envs > 1 it grows by n_envs: act on crossing a multiple
+            if cfg.eval_every and t // cfg.eval_every > self.last_eval_step // cfg.eval_every:
+                self.last_eval_step = t
                 self._evaluate()
             if self.bar is not None:
                 self.bar.update(self.model.num_timesteps - self.bar.n)
@@ -333,7 +386,8 @@ def _callbacks(cfg: TrainConfig, run_dir: Path, start_returns: list[tuple[int, f
                 if self.last_eval is not None:
                     post["eval"] = f"{self.last_eval:.0f}"
                 self.bar.set_postfix(post, refresh=False)
-            if self.model.num_timesteps % cfg.checkpoint_every == 0:
+            if t // cfg.checkpoint_every > self.last_checkpoint_step // cfg.checkpoint_every:
+                self.last_checkpoint_step = t
                 save_checkpoint(self.model, run_dir)
             if cfg.max_episodes is not None and self.episodes >= cfg.max_episodes:
                 return False
@@ -414,6 +468,14 @@ def _truncate_monitor(path: Path, max_steps: int) -> list[tuple[int, float]]:
     return out
 
 
+def _update_ratio(cfg: TrainConfig) -> float:
+    """Gradient steps per environment step (SB3: ``gradient_steps`` after every ``train_freq`` steps of all envs;
+    ``-1`` means as many as were collected)."""
+    h = cfg.resolved()
+    g = h["gradient_steps"]
+    return 1.0 if g == -1 else g / (h["train_freq"] * cfg.n_envs)
+
+
 # ---------------------------------------------------------------------------------------------- entry point
 def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: bool = True) -> dict[str, Any]:
     """Train (or resume) one run; returns the summary also written to ``summary.json``."""
@@ -440,8 +502,8 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
         done = int(json.loads(ck.read_text())["timesteps"])
         prior = _truncate_monitor(monitor_csv, done)
         prior_evals = _truncate_evaluations(run_dir / "evaluations.csv", done)
-        env = make_env(cfg, monitor_csv, append=True)
-        if hasattr(env.unwrapped, "episode"):  # the DR curriculum continues where the checkpoint was
+        env = make_env(cfg, monitor_csv, append=True) if cfg.n_envs == 1 else make_vec_env(cfg, monitor_csv, append=True)
+        if cfg.n_envs == 1 and hasattr(env.unwrapped, "episode"):  # the DR curriculum continues where the checkpoint was
             env.unwrapped.episode = len(prior)
         model = AORLDTD3.load(run_dir / "checkpoints" / "model.zip", env=env, device="cpu")
         model.load_replay_buffer(run_dir / "checkpoints" / "replay_buffer.pkl")  # (HER: re-attaches the env)
@@ -451,7 +513,7 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
     else:
         done = 0
         (run_dir / "evaluations.csv").unlink(missing_ok=True)
-        env = make_env(cfg, monitor_csv)
+        env = make_env(cfg, monitor_csv) if cfg.n_envs == 1 else make_vec_env(cfg, monitor_csv)
         model = build_model(cfg, env)
     formats = ["csv"]
     if cfg.tensorboard:
@@ -480,7 +542,11 @@ def train(cfg: TrainConfig, run_dir: str | Path, resume: bool = True, progress: 
         "resumed_from": done if resuming else None,
         "final_moving_average": float(np.mean(rets[-cfg.window:])) if rets else None,
         "wall_s_this_session": time.perf_counter() - t_start, "hyperparameters": cfg.resolved(),
-        "bound_stats": dict(model.bound_stats),
+        "bound_stats": dict(model.bound_stats), "deploy": cfg.deploy,
+        "relax": {"kind": model.relax, "max": model.relax_max, "start_step": model.relax_start,
+                  "end_step": model.relax_end, "final_level": model.relax_now()},
+        "n_envs": cfg.n_envs, "gradient_steps_per_env_step": _update_ratio(cfg),
+        "env_steps_per_s": (int(model.num_timesteps) - done) / max(time.perf_counter() - t_start, 1e-9),
     }
     write_json_atomic(run_dir / "summary.json", summary)
     env.close()

@@ -136,8 +136,9 @@ class MassModel:
     """Stacked inertial data of an n-link chain (what :func:`mass_matrix` consumes on the hot path).
 
     Attributes:
-        masses: ``(n,)`` kg.  coms: ``(n, 3)`` m, in the joint frames.  inertias: ``(n, 3, 3)`` kg·m² about
-        the CoMs, joint-frame axes.
+        masses: ``(n,)`` kg.
+        coms: ``(n, 3)`` m, in the joint frames.
+        inertias: ``(n, 3, 3)`` kg·m² about the CoMs, joint-frame axes.
     """
 
     masses: FloatArray

@@ -79,7 +79,8 @@ class CartesianDeltaMapper:
 
     Args:
         R_sm: rotation of the master's base in the slave's base (the thesis' ``^P_F T`` rotation).
-        pos_scale, rot_scale: ``k_p``, ``k_r`` (slave motion per master motion).
+        pos_scale: ``k_p`` (slave translation per master translation).
+        rot_scale: ``k_r`` (slave rotation per master rotation).
         force_gain: ``G`` of eq. 5.5, or a preset name (``thesis`` 0.1, ``as_coded`` 5e-4).
         device_max_force_n: the feedback clip (the device's maximum force).
     """

@@ -1,0 +1,66 @@
+"""Command-line interface ``visuomotor``: one module per command group.
+
+======================  ===========================================================================================
+module                  commands
+======================  ===========================================================================================
+:mod:`.servo`           ``servo`` (one scenario), ``bench servo`` (the chapter-2 suite)
+:mod:`.learning`        ``lolimot``, ``train vs|contact``, ``evaluate vs``, ``sweep vs|contact``, ``bench contact``,
+                        ``bench rl-throughput``
+:mod:`.calibrate`       ``calibrate intrinsic|handeye``
+:mod:`.disassembly`     ``cell``, ``bench cell``, ``disassemble``, ``bench disassembly``
+:mod:`.teleop`          ``teleop``, ``console``, ``bench teleop``, ``bench console``
+:mod:`.perception`      ``perception dataset|train|evaluate``, ``track``, ``bench tracked-servo``
+this module             ``doctor``, ``--version``
+======================  ===========================================================================================
+
+Exit codes: 0 done, 1 the task or its target failed, 2 bad input (the message names the field and the range).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from visuomotor.cli import calibrate, disassembly, learning, perception, servo, teleop
+from visuomotor.cli.servo import EXAMPLE_SCENARIO
+
+__all__ = ["EXAMPLE_SCENARIO", "build_parser", "main"]
+
+
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from visuomotor.doctor import report, run_checks
+
+    text, rc = report(run_checks())
+    print(text)
+    return rc
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="visuomotor", description="Vision-guided robot manipulation toolkit.")
+    p.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = p.add_subparsers(dest="command")
+    pdoc = sub.add_parser("doctor", help="check MuJoCo rendering, OpenCV, torch, the planner and the optional extras",
+                          description="Prints one line per check with the fix for each failure; exit 1 when a required "
+                                      "check fails.")
+    pdoc.set_defaults(func=_cmd_doctor)
+
+    pb = sub.add_parser("bench", help="benchmarks", description="Benchmarks that write JSON + HTML/Markdown reports.")
+    bsub = pb.add_subparsers(dest="bench")
+    for group in (servo, learning, calibrate, disassembly, teleop, perception):
+        group.register(sub, bsub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from visuomotor import __version__
+
+        print(__version__)
+        return 0
+    if not hasattr(args, "func"):
+        if args.command in ("bench", "lolimot", "calibrate", "train", "evaluate", "sweep", "perception"):
+            parser.parse_args([args.command, "--help"])
+        parser.print_help()
+        return 2
+    return int(args.func(args))
