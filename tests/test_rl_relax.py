@@ -263,6 +263,11 @@ def test_evaluate_table32_cli(tmp_path: Path) -> None:
     assert set(res["groups"]) == {"hp@0k [bounded]", "hp@0k [free]"}
     assert (out / "report.html").exists() and "Thesis Table 3.2" in (out / "report.md").read_text()
     assert main(["evaluate", "vs", str(tmp_path), "--protocol", "table32", "--out", str(out)]) == 2  # not a run
+    # the default protocol evaluates each requested deployment mode as its own method
+    out2 = tmp_path / "starts"
+    assert main(["evaluate", "vs", str(run), "--episodes", "2", "--deploy", "bounded", "free", "--no-experts",
+                 "--out", str(out2)]) == 0
+    assert set(json.loads((out2 / "evaluation.json").read_text())) == {"run [bounded]", "run [free]"}
 
 
 def test_throughput_bench_measures_each_configuration(tmp_path: Path) -> None:

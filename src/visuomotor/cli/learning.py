@@ -136,7 +136,7 @@ def _cmd_evaluate_table32(args: argparse.Namespace) -> int:
             if not (Path(run) / "config.json").exists():
                 raise ValueError(f"{run} is not a training run folder (no config.json)")
             label, seed = _run_group_label(run)
-            for deploy in args.deploy:
+            for deploy in args.deploy or ["bounded", "free"]:
                 key = f"{label} [{deploy}]"
                 if seed in groups.setdefault(key, {}):
                     raise ValueError(f"two runs of {label} with seed {seed}: {run}")
@@ -176,7 +176,11 @@ def _cmd_evaluate_vs(args: argparse.Namespace) -> int:
     methods = expert_methods(env_cfg) if not args.no_experts else {}
     for run in args.runs:
         name = Path(run).name
-        methods[name] = load_run_policy(run)
+        if args.deploy:
+            for deploy in args.deploy:
+                methods[f"{name} [{deploy}]"] = load_run_policy(run, deploy)
+        else:
+            methods[name] = load_run_policy(run)
     if not methods:
         print("nothing to evaluate: give run folders or drop --no-experts", file=sys.stderr)
         return 2
@@ -457,8 +461,8 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pevs.add_argument("--starts", type=int, default=10, help="table32: start poses (default 10)")
     pevs.add_argument("--trials", type=int, default=5, help="table32: trials per start (default 5)")
     pevs.add_argument("--protocol-seed", type=int, default=0, help="table32: seed of the starts and trials")
-    pevs.add_argument("--deploy", nargs="+", choices=["bounded", "free"], default=["bounded", "free"],
-                      help="table32: deployment modes of every run (default both)")
+    pevs.add_argument("--deploy", nargs="+", choices=["bounded", "free"], default=None,
+                      help="deployment modes of every run (table32 default: both; starts default: the run's own)")
     pevs.add_argument("--quiet", action="store_true", help="table32: no per-method progress lines")
     pevs.add_argument("--out", default="out/evaluate_vs")
     pevs.set_defaults(func=_cmd_evaluate_vs)
