@@ -11,7 +11,7 @@ SERVO_OUT ?= out/bench_servo
 BENCH_ARGS ?=
 export MUJOCO_GL ?= egl
 
-.PHONY: demo bench-servo test venv clean docs
+.PHONY: demo bench-servo test venv clean docs results
 
 $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
@@ -40,3 +40,8 @@ clean:
 docs: venv
 	$(BIN)/python -m mkdocs build --strict --site-dir site
 	@echo "site: site/index.html"
+
+# runs the command of every results page into out/results/<page> and rewrites docs/results/ (about 1.5 h
+# on two cores; a page whose folder already holds a finished run is only re-rendered; RESULTS_ONLY=servo,cell picks)
+results: venv
+	$(BIN)/python -m visuomotor.bench.results_page --all --out out/results --pages docs/results $(if $(RESULTS_ONLY),--only $(RESULTS_ONLY))

@@ -43,6 +43,14 @@ nav:
       - Planning and teleoperation fallback: planning.md
       - Teleoperation and console: teleop.md
       - Perception of pack parts: perception.md
+  - Results:
+      - Overview: results/index.md
+      - Visual servoing: results/servo.md
+      - Cell skills: results/cell.md
+      - Planning and execution: results/disassembly.md
+      - Teleoperation: results/teleop.md
+      - Tracking: results/track.md
+      - Servoing on a tracked module: results/tracked_servo.md
   - Reference:
       - Command line: cli.md
       - Library tour: library.md

@@ -1,4 +1,4 @@
-"""TCP workspace bounding (thesis §4.5, errata A11) and the HDF5 demonstration format."""
+"""TCP workspace bounding (thesis §4.5, deviation A11) and the HDF5 demonstration format."""
 
 from __future__ import annotations
 
@@ -162,7 +162,7 @@ def test_thesis_convention_is_one_minus_s(cube: np.ndarray) -> None:
         m = AlphaShapeWorkspace.from_boundary(cube, 1.0 - s, shrink_convention="matlab")
         assert t.alpha_radius == m.alpha_radius and t.volume == m.volume and t.shrink == pytest.approx(1.0 - s)
     assert matlab_shrink(0.1, "thesis") == pytest.approx(0.9)
-    # MATLAB semantics: a smaller s is looser (errata A11), the thesis convention reverses the ordering
+    # MATLAB semantics: a smaller s is looser (deviation A11), the thesis convention reverses the ordering
     assert boundary(cube, 0.1).volume >= boundary(cube, 0.4).volume
     assert boundary(cube, 0.1, "thesis").volume <= boundary(cube, 0.4, "thesis").volume
 

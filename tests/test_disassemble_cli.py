@@ -60,7 +60,7 @@ def test_plan_only(tmp_path, capsys, pack):
     assert len(plan["tasks"]) == plan["summary"]["tasks"] > 0
     assert plan["schedule"]["makespan_s"] > 0 and plan["single_arm_schedule"]["makespan_s"] > 0
     assert {s["task"] for s in plan["schedule"]["slots"]} == {t["id"] for t in plan["tasks"]}
-    assert sorted(p.name for p in out.iterdir()) == ["plan.json"]  # nothing executed
+    assert sorted(p.name for p in out.iterdir()) == ["command.json", "plan.json"]  # nothing executed
 
 
 @pytest.mark.parametrize("args, expect", [

@@ -164,7 +164,7 @@ def test_cli_backend_mujoco_errors_exit_2(tmp_path, capsys):
 
 def test_dynamic_case1_quick_results_and_blocks(tmp_path):
     from visuomotor.bench.dynamic_servo import dynamic_case1_blocks, run_dynamic_case1
-    from visuomotor.bench.report import Image, Para, Table, render_markdown
+    from visuomotor.reporting import Image, Para, Table, render_markdown
 
     res = run_dynamic_case1(tmp_path, quick=True, progress=False)
     assert json.loads((tmp_path / "dynamic_case1.json").read_text())["config"] == res["config"]

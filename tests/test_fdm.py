@@ -1,5 +1,4 @@
-"""FDM baseline (thesis eqs. 4.6–4.7, FZI loop): validation, the one-axis stability analysis (algorithms.md
-§3.3) against the controller itself, free-space convergence, joint/velocity limits, determinism."""
+"""FDM baseline (thesis eqs. 4.6–4.7, FZI loop): validation, the one-axis stability analysis against the controller itself, free-space convergence, joint/velocity limits, determinism."""
 
 from __future__ import annotations
 
@@ -132,7 +131,7 @@ def test_command_validation() -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------
-# stability note (algorithms.md §3.3)
+# stability note (contact/fdm.py docstring)
 # ---------------------------------------------------------------------------------------------------------
 def test_one_axis_spectral_radius_reproduces_the_stability_note() -> None:
     rho_1kg = axis_spectral_radius(1.0, 1000.0, 1.0)
@@ -140,7 +139,7 @@ def test_one_axis_spectral_radius_reproduces_the_stability_note() -> None:
     assert rho_1kg == pytest.approx(1.118, abs=1e-3) and rho_1kg > 1.0  # FZI 1 kg end mass: unstable
     assert rho_5kg == pytest.approx(0.984, abs=1e-3)  # ≈5 kg: stable
     assert axis_spectral_radius(3.0, 1000.0, 1.0) > 1.0 > axis_spectral_radius(4.0, 1000.0, 1.0)
-    # every other thesis gain is stable on a unit mass/inertia (0.94–0.98, algorithms.md §3.3)
+    # every other thesis gain is stable on a unit mass/inertia (0.94–0.98)
     for kp_set in (FDM_H_KP, FDM_L_KP):
         for kp, kd in zip(kp_set, FDM_KD):
             if kp == 1000.0:

@@ -46,7 +46,7 @@ def test_variable_damping_only_near_singularity():
 
 @given(q_st, st.lists(st.floats(-1, 1), min_size=7, max_size=7))
 def test_null_space_leakage_bound(q, qd0):
-    """Exact projector: ‖J P q̇0‖ ≈ 0 (bound 1e-12‖q̇0‖); the thesis' DLS projector leaks (errata A6)."""
+    """Exact projector: ‖J P q̇0‖ ≈ 0 (bound 1e-12‖q̇0‖); the thesis' DLS projector leaks (deviation A6)."""
     qd0 = np.array(qd0)
     J = PANDA.jacobian(q, "flange")
     assert leakage(J, exact_projector(J), qd0) <= 1e-12 * max(1.0, np.linalg.norm(qd0))

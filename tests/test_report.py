@@ -1,4 +1,4 @@
-"""Tests for visuomotor.bench.report: the benchmark report on small synthetic results and traces."""
+"""Tests for visuomotor.bench.servo_report: the benchmark report on small synthetic results and traces."""
 
 from __future__ import annotations
 
@@ -10,19 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from visuomotor.bench.report import (
-    Cell,
-    Heading,
-    Image,
-    Para,
-    Table,
-    _ranking,
-    fmt,
-    render_html,
-    render_markdown,
-    write_report,
-)
-from visuomotor.bench.servo import _save_trace, summarize_records
+from visuomotor.bench.servo_records import save_trace, summarize_records
+from visuomotor.bench.servo_report import write_report
+from visuomotor.bench.servo_report.case2 import _ranking
+from visuomotor.reporting import Cell, Heading, Image, Para, Table, fmt, render_html, render_markdown
 
 METHODS = ["ibvs_current", "pbvs", "hvs", "hdvs"]
 
@@ -102,7 +93,7 @@ def _synthetic(out: Path) -> dict[str, Any]:
                 recs.append(_record(f"random/{level}/{i}/{m}", start=i, success=ok,
                                     status="converged" if ok else "features_lost"))
     for cid, tr in traces.items():
-        _save_trace(out, cid, tr)
+        save_trace(out, cid, tr)
     perf = {
         "control_step": {
             m: {"law": {"median_us": 40.0 + i, "mean_us": 41.0, "p95_us": 50.0},
@@ -221,7 +212,7 @@ def test_corrupt_trace_does_not_break_report(tmp_path: Path) -> None:
 
 
 def test_roll_paragraph_states_only_what_the_records_say() -> None:
-    from visuomotor.bench.report import _roll_summary
+    from visuomotor.bench.servo_report.classic import _roll_summary
 
     cell = {(180.0, "ibvs_current"): {"success": False, "status": "features_lost", "max_retreat_m": 4.2},
             (180.0, "pbvs"): {"success": True, "status": "converged", "max_retreat_m": 0.0}}

@@ -1,4 +1,4 @@
-"""The model-based edge tracker (visuomotor.perception.tracker) on rendered frames with ground truth."""
+"""The model-based edge tracker (visuomotor.vision.model_tracker) on rendered frames with ground truth."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from visuomotor.perception.sequences import ObjectScene, look_at_object, module_model, perturb, pose_error
-from visuomotor.perception.tracker import BoxModel, EdgeTracker, coarse_pose_from_box, refine
+from visuomotor.vision.model_tracker import BoxModel, EdgeTracker, coarse_pose_from_box, refine
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 # The author's published code: component-selection HDVS, gains (1.5, 0.4, 30) on ‖L⁺e‖∞, continuous start,
-# no DLS damping, no null-space task, π guard on (errata part B/C).
+# no DLS damping, no null-space task, π guard on (the presets on the documentation's deviations page).
 name: as_coded
 preset: as_coded
 camera: {px: 557.89661, py: 550.29545, u0: 318.59805, v0: 243.64224}

@@ -1,8 +1,12 @@
 """visuomotor: vision-guided robot manipulation with machine learning.
 
-Layers (data flows one way):
-``spatial`` -> ``camera`` -> ``features`` -> ``servo`` (control laws) -> ``kinematics`` / ``robots``
--> ``sim`` -> ``bench`` / ``cli``.
+Layers (imports run one way, checked by ``tests/test_layout.py``): ``spatial``, ``io``, ``stats`` -> ``camera``,
+``features``, ``robots``, ``reporting`` -> ``servo`` (control laws), ``kinematics``, ``vision`` -> ``sim``, ``learn``,
+``contact`` -> ``envs``, ``disassembly`` -> ``rl``, ``teleop``, ``perception`` -> ``planning`` -> ``console`` ->
+``bench`` -> ``cli``.
+
+Deviation ids (A1–A19) cited in docstrings, examples and reports are those of the documentation's page
+"Deviations from the thesis", which states each deviation, its evidence and the option that reproduces the thesis.
 """
 
 __version__ = "0.1.0"

@@ -1,4 +1,4 @@
-"""Atomic, NaN-safe result files."""
+"""Atomic, NaN-safe result files (JSON, text, compressed NumPy archives)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -83,6 +83,25 @@ def atomic_path(dest: str | Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def save_npz_atomic(path: str | Path, arrays: Mapping[str, Any]) -> Path:
+    """Write ``arrays`` (name → array) to the compressed NumPy archive ``path`` atomically (temporary file in the
+    same folder, then ``os.replace``; the folder is created if needed), so that a reader never sees a torn file."""
+    p = Path(path)
+    with atomic_path(p) as tmp, open(tmp, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    return p
+
+
+def load_npz(path: str | Path) -> dict[str, np.ndarray] | None:
+    """Every array of the NumPy archive ``path`` (name → array, read into memory), or ``None`` when there is no
+    such file."""
+    p = Path(path)
+    if not p.is_file():
+        return None
+    with np.load(p) as f:
+        return {k: f[k] for k in f.files}
 
 
 def machine_info() -> dict[str, Any]:

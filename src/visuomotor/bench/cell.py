@@ -35,6 +35,13 @@ from typing import Any, Callable, Iterable, Iterator
 import numpy as np
 
 from visuomotor.bench.pool import execute_pool
+from visuomotor.bench.cell_records import (  # noqa: F401  (the runner's public names)
+    HANDLED_TARGET,
+    RENDER_FPS_TARGET,
+    RTF_TARGET,
+    SUCCESS_TARGET,
+    outcome_of,
+)
 from visuomotor.bench.stats import describe, rate_with_ci
 from visuomotor.io import _clean, machine_info, write_json_atomic
 
@@ -44,11 +51,6 @@ NOMINAL = "nominal"
 DEFAULT_SEEDS = 20
 QUICK_SEEDS = 3
 RENDER_ID = "render"
-#: performance targets
-SUCCESS_TARGET = 0.95  # nominal referee-verified success rate per skill
-HANDLED_TARGET = 0.95  # fault handled rate per skill × fault
-RTF_TARGET = 10.0  # physics real-time factor (median over trials)
-RENDER_FPS_TARGET = 30.0  # overview camera frames per second
 
 
 # ==================================================================================================================
@@ -248,18 +250,6 @@ def _execute(todo: list[Any], workers: int, fn: Callable[[Any], Any] | None = No
 # aggregation (pure: records in, rows out)
 # ==================================================================================================================
 _rate = rate_with_ci
-
-
-def outcome_of(rec: dict[str, Any]) -> str:
-    """One category per trial: ``success`` (claimed and verified), ``silent_failure`` (claimed, rejected by the
-    referee), ``unclaimed_success`` (the skill reported a failure but the task is done), the failure reason, or
-    ``error`` (the trial crashed)."""
-    s = rec.get("summary")
-    if rec.get("status") != "ok" or not isinstance(s, dict):
-        return "error"
-    if s.get("success"):
-        return "success" if s.get("verdict_success") else "silent_failure"
-    return str(s.get("reason") or "unknown")
 
 
 def _limit_totals(summaries: list[dict[str, Any]]) -> dict[str, Any]:

@@ -15,14 +15,14 @@ from typing import Any, Callable
 import numpy as np
 from matplotlib.figure import Figure
 
-from visuomotor.bench.report import (
+from visuomotor.reporting import (
     Bullets,
     Cell,
     Heading,
     Image,
     Para,
     Table,
-    _save_png,
+    save_png,
     fmt,
     render_html,
     render_markdown,
@@ -43,7 +43,7 @@ def _figure(out: Path, name: str, size: tuple[float, float], draw: Callable[[Fig
     try:
         if draw(fig) is False:
             return []
-        rel = _save_png(fig, out / "figures" / name)
+        rel = save_png(fig, out / "figures" / name)
     except Exception as exc:  # noqa: BLE001 - a broken figure must not cost the report
         warnings.warn(f"cell report: figure {name} failed: {exc!r}", stacklevel=2)
         return [Para(f"Figure `{name}` could not be drawn: {exc!r}", "warn")]
@@ -129,7 +129,7 @@ def _section_targets(res: dict[str, Any]) -> list[Any]:
 
 
 def _section_groups(res: dict[str, Any]) -> list[Any]:
-    from visuomotor.bench.cell import HANDLED_TARGET, SUCCESS_TARGET
+    from visuomotor.bench.cell_records import HANDLED_TARGET, SUCCESS_TARGET
 
     groups = res.get("groups") or []
     if not groups:
@@ -180,7 +180,7 @@ def _section_groups(res: dict[str, Any]) -> list[Any]:
 
 
 def _section_figures(out: Path, res: dict[str, Any]) -> list[Any]:
-    from visuomotor.bench.cell import HANDLED_TARGET, SUCCESS_TARGET
+    from visuomotor.bench.cell_records import HANDLED_TARGET, SUCCESS_TARGET
 
     groups = res.get("groups") or []
     if not groups:
@@ -327,7 +327,7 @@ def _section_render(res: dict[str, Any]) -> list[Any]:
 
 
 def _section_failures(res: dict[str, Any], limit: int = 60) -> list[Any]:
-    from visuomotor.bench.cell import outcome_of
+    from visuomotor.bench.cell_records import outcome_of
 
     bad = [t for t in res.get("trials") or [] if outcome_of(t) != "success"]
     if not bad:

@@ -7,7 +7,7 @@ configuration skips finished stages and training runs resume from their checkpoi
 1. ``throughput`` — env steps/s without learning (random actions, resets included).
 2. ``demonstrations`` — imperfect human-like demonstrators (delay, overshoot, noise) on random heightmaps with
    random stiffness/friction, stored in ``DIR/demonstrations.h5`` (:mod:`visuomotor.contact.demonstrations`);
-   convex hull and MATLAB-style ``boundary`` volumes (s = 0.1, 0.4 under both shrink conventions, errata A11).
+   convex hull and MATLAB-style ``boundary`` volumes (s = 0.1, 0.4 under both shrink conventions, deviation A11).
 3. ``training`` — TD3 on ContactPath-v0 (case 1) and ContactPathHeightmap-v0 (case 2), and four heightmap runs
    bounded by the hull / boundary s = 0.4 / s = 0.1 / nothing (case 3), ``jobs`` at a time in processes.
 4. ``lbmpc`` — ~100k transitions from a family of admittance controllers, an LSTM dynamics model, CEM control.
@@ -25,7 +25,6 @@ first contact (the path-following phase the thesis' figures show). Completion ti
 from __future__ import annotations
 
 import json
-import math
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -34,18 +33,8 @@ from typing import Any, Callable
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from visuomotor.bench.contact_records import BOUNDED, STAGES, save_trace
 from visuomotor.io import write_json_atomic
-
-METHODS = ("rl", "lbmpc", "fdm_h", "fdm_l", "hybrid", "admittance")
-METHOD_NAMES = {"rl": "TD3 (curriculum DR)", "lbmpc": "LBMPC (LSTM + CEM)", "fdm_h": "FDM-H", "fdm_l": "FDM-L",
-                "hybrid": "hybrid force/position (4–8 N)", "admittance": "admittance (6 N)"}
-BOUNDED = ("hull", "s0.4", "s0.1", "none")
-#: Table 4.3 results of the thesis: RMSE (mm) and completion time (s) per method and case
-THESIS_RMSE_MM = {"rl": (0.56, 0.84, 0.34, 0.11), "lbmpc": (7.2, 10.4, 9.6, 7.6), "fdm_h": (9.0, 4.5, 9.7, 7.9),
-                  "fdm_l": (9.6, 11.1, 10.8, 9.8)}
-THESIS_TIME_S = {"rl": (10, 10, 10, 10), "lbmpc": (25, 23, 23, 15), "fdm_h": (6, 9, 12, 9), "fdm_l": (15, 15, 15, 15)}
-THESIS_TABLE_4_6 = {"hull": (-0.0581, -0.0075, 0.0210, -0.0391), "s0.4": (-0.1993, -0.0091, 0.0062, -0.2335),
-                    "s0.1": (-4.7807, -0.7230, -0.0089, -7.6126), "none": (-8.0741, -3.0414, -0.0782, -22.2341)}
 
 
 class ContactBenchConfig(BaseModel):
@@ -59,7 +48,7 @@ class ContactBenchConfig(BaseModel):
     rl_episodes: int = Field(3000, ge=1, le=100_000, description="case 1 (thesis: 3000)")
     heightmap_episodes: int = Field(2000, ge=1, le=100_000, description="case 2 (thesis: 2000)")
     bounded_episodes: int = Field(900, ge=1, le=100_000, description="case 3, per workspace (thesis: 900–6000)")
-    bounded_steps: int = Field(400, ge=10, le=100_000, description="episode length of case 3 (errata A17)")
+    bounded_steps: int = Field(400, ge=10, le=100_000, description="episode length of case 3 (deviation A17)")
     jobs: int = Field(2, ge=1, le=64, description="training runs in parallel")
     demonstrations: int = Field(12, ge=2, le=10_000)
     lbmpc_samples: int = Field(100_000, ge=200, le=10_000_000)
@@ -110,17 +99,6 @@ def episode_metrics(ep: dict[str, Any], ts: float) -> dict[str, Any]:
         "reward_terms": {k: float(v) for k, v in ep["reward_terms"].items()},
         "stiffness": float(ep["stiffness"]), "friction": float(ep["friction"]),
     }
-
-
-def _save_trace(path: Path, ep: dict[str, Any]) -> None:
-    np.savez_compressed(path, tcp=ep["tcp"], tracking_error=ep["tracking_error"], force=ep["force_norm"])
-
-
-def load_trace(path: Path) -> dict[str, np.ndarray] | None:
-    if not path.exists():
-        return None
-    with np.load(path) as z:
-        return {k: z[k] for k in z.files}
 
 
 # ----------------------------------------------------------------------------------------------- training
@@ -349,7 +327,7 @@ def run_cases(cfg: ContactBenchConfig, out: Path, ctrls: dict[str, Any]) -> dict
             m["wall_s"] = time.perf_counter() - t0
             m["ms_per_step"] = 1e3 * m["wall_s"] / max(1, ep["steps"])
             res[case]["methods"][name] = m
-            _save_trace(out / "traces" / f"{case}_{name}.npz", ep)
+            save_trace(out / "traces" / f"{case}_{name}.npz", ep)
     return res
 
 
@@ -367,7 +345,7 @@ def run_heightmaps(cfg: ContactBenchConfig, out: Path) -> dict[str, Any]:
         for name, ctrl in ctrls.items():
             ep = run_episode(env, ctrl, seed=cfg.seed + 900 + i, options={"surface_seed": 900 + i})
             res[str(i)][name] = episode_metrics(ep, ts)
-            _save_trace(out / "traces" / f"heightmap{i}_{name}.npz", ep)
+            save_trace(out / "traces" / f"heightmap{i}_{name}.npz", ep)
             surf = env.unwrapped.surface
             np.savez_compressed(out / "traces" / f"heightmap{i}_surface.npz", heights=surf.heights,
                                 resolution=surf.resolution, origin=np.array(surf.origin))
@@ -479,7 +457,7 @@ def run_contact_bench(cfg: ContactBenchConfig, out: str | Path, stages: tuple[st
     results: dict[str, Any] = json.loads(rpath.read_text()) if rpath.exists() else {}
     if results.get("config") != cfg_json:
         results = {"config": cfg_json}
-    order = ("throughput", "demonstrations", "training", "lbmpc", "cases", "heightmaps", "bounded_trials")
+    order = STAGES
     todo = order if stages is None else tuple(s for s in order if s in stages)
 
     def done(stage: str, value: Any, t0: float) -> None:

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from visuomotor.bench.report import Bullets, Cell, Heading, Image, Para, Table, fmt, render_html, render_markdown
+from visuomotor.reporting import Bullets, Cell, Heading, Image, Para, Table, fmt, render_html, render_markdown
 from visuomotor.io import write_text_atomic
 
 COLORS = {"rl": "tab:green", "lbmpc": "tab:purple", "fdm_h": "tab:red", "fdm_l": "tab:orange", "hybrid": "tab:blue",
@@ -45,7 +45,7 @@ def _save(fig: Any, out: Path, name: str) -> str:
 
 
 def _section_cases(out: Path, res: dict[str, Any]) -> list[Any]:
-    from visuomotor.bench.contact import METHOD_NAMES, THESIS_RMSE_MM, THESIS_TIME_S, load_trace
+    from visuomotor.bench.contact_records import METHOD_NAMES, THESIS_RMSE_MM, THESIS_TIME_S, load_trace
 
     cases = res.get("cases")
     if not cases:
@@ -56,7 +56,7 @@ def _section_cases(out: Path, res: dict[str, Any]) -> list[Any]:
                          Para("Tracking error = distance of the TCP to the true surface-path point. 'from contact' "
                               "is the RMSE from the first contact on (the path-following phase); 'episode' includes "
                               "the approach from 5 mm above the surface. Cases 3 and 4 have frictions outside the "
-                              "0.1–1.2 training range (errata A12).")]
+                              "0.1–1.2 training range (deviation A12).")]
     rows = []
     for m in methods:
         row: list[Any] = [METHOD_NAMES[m]]
@@ -160,7 +160,7 @@ def _section_training(out: Path, res: dict[str, Any]) -> list[Any]:
 
 
 def _section_heightmaps(out: Path, res: dict[str, Any]) -> list[Any]:
-    from visuomotor.bench.contact import METHOD_NAMES, load_trace
+    from visuomotor.bench.contact_records import METHOD_NAMES, load_trace
 
     hm = res.get("heightmaps")
     if not hm:
@@ -204,7 +204,7 @@ def _num_or_none(x: Any) -> float | None:
 
 
 def _section_workspace(out: Path, res: dict[str, Any]) -> list[Any]:
-    from visuomotor.bench.contact import BOUNDED, THESIS_TABLE_4_6
+    from visuomotor.bench.contact_records import BOUNDED, THESIS_TABLE_4_6
     from visuomotor.rl.train import read_monitor
 
     demo = res.get("demonstrations")
@@ -231,7 +231,7 @@ def _section_workspace(out: Path, res: dict[str, Any]) -> list[Any]:
     blocks.append(Table(["region", "volume (m³)", "÷ hull", "alpha radius (m)", "thesis (m³)"], rows,
                         "MATLAB semantics: s = 0 is the hull and a larger s is tighter. Measured here: "
                         f"{order('matlab')} with the MATLAB convention, {order('thesis')} with the 'thesis' "
-                        "convention (s → 1 − s); the thesis prints V(0.1) < V(0.4) (errata A11). The case-3 runs "
+                        "convention (s → 1 − s); the thesis prints V(0.1) < V(0.4) (deviation A11). The case-3 runs "
                         "below use the MATLAB convention."))
     plt = _plt()
     from visuomotor.contact.demonstrations import load_episodes
@@ -324,7 +324,7 @@ def write_contact_report(out: Path, results: dict[str, Any], cfg: Any) -> Path:
     blocks: list[Any] = [Heading("Contact-rich path following (thesis ch. 4)", 1),
                          Para("Simulator: quasi-static series-spring contact with stick–slip friction on a position-"
                               "controlled iiwa 14 at 50 Hz (visuomotor.contact). Command: increments on the measured "
-                              "joints (errata A15).")]
+                              "joints (deviation A15).")]
     blocks += _section_perf(results)
     blocks += _section_training(out, results)
     blocks += _section_lbmpc(results)

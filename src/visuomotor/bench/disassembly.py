@@ -32,6 +32,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from visuomotor.bench.pool import execute_pool
+from visuomotor.bench.disassembly_records import MAKESPAN_RATIO_TARGET, PLANNING_S_TARGET, REPLAN_S_TARGET
 from visuomotor.bench.stats import describe, rate_with_ci
 from visuomotor.io import _clean, machine_info, write_json_atomic
 
@@ -47,9 +48,6 @@ QUICK_SEEDS = 1
 #: targets
 COMPLETION_TARGET = 1.0  # every run completes, at every rate
 AUTOMATED_SHARE_TARGET = 1.0  # at rate 0 every At/S-At task is done automatically
-MAKESPAN_RATIO_TARGET = 0.7  # multi-arm makespan ≤ 0.7 × single-arm
-PLANNING_S_TARGET = 1.0
-REPLAN_S_TARGET = 1.0
 
 
 def rate_name(rate: float) -> str:

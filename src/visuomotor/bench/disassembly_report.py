@@ -15,14 +15,14 @@ from typing import Any, Callable
 import numpy as np
 from matplotlib.figure import Figure
 
-from visuomotor.bench.report import (
+from visuomotor.reporting import (
     Bullets,
     Cell,
     Heading,
     Image,
     Para,
     Table,
-    _save_png,
+    save_png,
     fmt,
     render_html,
     render_markdown,
@@ -41,7 +41,7 @@ def _figure(out: Path, name: str, size: tuple[float, float], draw: Callable[[Fig
     try:
         if draw(fig) is False:
             return []
-        rel = _save_png(fig, out / "figures" / name)
+        rel = save_png(fig, out / "figures" / name)
     except Exception as exc:  # noqa: BLE001 - a broken figure must not cost the report
         warnings.warn(f"disassembly bench report: figure {name} failed: {exc!r}", stacklevel=2)
         return [Para(f"Figure `{name}` could not be drawn: {exc!r}", "warn")]
@@ -195,7 +195,7 @@ def _section_runs(res: dict[str, Any]) -> list[Any]:
 
 
 def _section_figures(out: Path, res: dict[str, Any]) -> list[Any]:
-    from visuomotor.bench.disassembly import MAKESPAN_RATIO_TARGET, PLANNING_S_TARGET, REPLAN_S_TARGET
+    from visuomotor.bench.disassembly_records import MAKESPAN_RATIO_TARGET, PLANNING_S_TARGET, REPLAN_S_TARGET
 
     rows = res.get("rates") or []
     if not rows:

@@ -10,7 +10,7 @@ control periods, rendered AprilTag detection or projected corners).
 
 * :func:`run_dynamic_case1` runs everything (sequentially, deterministic) and writes ``DIR/dynamic_case1.json``
   atomically: one record per scenario × method × backend/latency, with a decimated ``Σe²`` curve for figures;
-* :func:`dynamic_case1_blocks` turns those results into report blocks (:mod:`visuomotor.bench.report`): the
+* :func:`dynamic_case1_blocks` turns those results into report blocks (:mod:`visuomotor.reporting`): the
   success/iteration table, a figure of the feature-error curves (``DIR/figures/dynamic_case1_errors.png``) and
   one sentence per thesis claim saying whether it is reproduced.
 
@@ -36,7 +36,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from visuomotor.bench.cases import CASE1, THESIS_METHODS, _panda_base, _with_method
-from visuomotor.bench.report import DISPLAY, Cell, Heading, Image, Para, Table, _save_png
+from visuomotor.bench.servo_report.common import DISPLAY
+from visuomotor.reporting import Cell, Heading, Image, Para, Table, save_png
 from visuomotor.io import write_json_atomic
 
 RESULTS_FILE = "dynamic_case1.json"
@@ -296,7 +297,7 @@ def _figure(out: Path, name: str, size: tuple[float, float], draw: Callable[[Fig
     fig = Figure(figsize=size, layout="constrained")
     try:
         draw(fig)
-        rel = _save_png(fig, out / "figures" / name)
+        rel = save_png(fig, out / "figures" / name)
     except Exception as exc:  # noqa: BLE001 - a broken figure must not cost the report
         return [Para(f"Figure `{name}` could not be drawn: {exc!r}", "warn")]
     return [Image(rel, caption)]
@@ -402,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
     run the experiment, write ``DIR/dynamic_case1.json`` and ``DIR/dynamic_case1.md`` (+ ``DIR/figures``)."""
     import argparse
 
-    from visuomotor.bench.report import render_markdown
+    from visuomotor.reporting import render_markdown
     from visuomotor.io import write_text_atomic
 
     p = argparse.ArgumentParser(prog="python -m visuomotor.bench.dynamic_servo", description=main.__doc__)

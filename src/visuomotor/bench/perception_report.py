@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from visuomotor.bench.report import Bullets, Heading, Image, Para, Table, _save_png, render_html, render_markdown
+from visuomotor.reporting import Bullets, Heading, Image, Para, Table, save_png, render_html, render_markdown
 from visuomotor.io import write_json_atomic, write_text_atomic
 from visuomotor.perception.classes import CLASSES, THESIS_AP50
 
@@ -34,7 +34,7 @@ def _figures(out: Path, m: dict[str, Any]) -> list[Any]:
         ax.set_ylabel("precision (interpolated)")
         ax.set_title("precision–recall at IoU 0.5", fontsize=9)
         ax.legend(fontsize=7)
-        blocks.append(Image(_save_png(fig, out / "figures" / "pr_curves.png"), "PR curves at IoU 0.5 (COCO, 101 "
+        blocks.append(Image(save_png(fig, out / "figures" / "pr_curves.png"), "PR curves at IoU 0.5 (COCO, 101 "
                                                                                 "recall points)"))
     conf = m.get("confusion")
     if conf:
@@ -53,7 +53,7 @@ def _figures(out: Path, m: dict[str, Any]) -> list[Any]:
                             color="white" if norm[i, j] > 0.5 else "black")
         ax.set_xlabel("detected (last column: missed)")
         ax.set_ylabel("true (last row: background)")
-        blocks.append(Image(_save_png(fig, out / "figures" / "confusion.png"),
+        blocks.append(Image(save_png(fig, out / "figures" / "confusion.png"),
                             f"confusion matrix (detections with score ≥ {conf['score_threshold']}, matched at IoU ≥ "
                             "0.5 whatever their class; rows normalised)"))
     return blocks

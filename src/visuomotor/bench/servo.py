@@ -19,18 +19,8 @@ from typing import Any, Iterable
 import numpy as np
 
 from visuomotor.bench.cases import DEFAULT_SUITES, SUITES, Case
-from visuomotor.bench.stats import describe, wilson_interval
+from visuomotor.bench.servo_records import RECORD_KEYS, save_trace, summarize_records
 from visuomotor.io import machine_info, write_json_atomic
-
-RECORD_KEYS = [
-    "status", "success", "converged", "iterations", "final_error", "final_pixel_error", "final_position_error_m",
-    "final_orientation_error_deg", "rmse_image", "rmse_image_px", "feature_error_range", "rmse_position_m",
-    "rmse_orientation_deg", "camera_path_m", "max_retreat_m", "min_depth_m", "manipulability_mean",
-    "manipulability_min", "manipulability_max", "null_space_leakage_max", "fov_fraction", "joint_limit_violations",
-    "clamped_steps", "velocity_scaled_steps", "lost_steps", "guard_flipped", "step_time_us", "time_s",
-    "render_ms", "detect_ms", "detection_rate",
-]
-
 
 def _run_case(case: Case) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
     from visuomotor.sim.loop import simulate
@@ -59,49 +49,6 @@ def _run_case(case: Case) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]
         if res.manipulability is not None:
             trace["manipulability"] = res.manipulability.astype(np.float32)
     return record, trace
-
-
-def _save_trace(out: Path, case_id: str, trace: dict[str, np.ndarray]) -> None:
-    path = out / "traces" / (case_id.replace("/", "__") + ".npz")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **trace)
-    os.replace(tmp, path)
-
-
-def load_trace(out: Path, case_id: str) -> dict[str, np.ndarray] | None:
-    path = out / "traces" / (case_id.replace("/", "__") + ".npz")
-    if not path.is_file():
-        return None
-    with np.load(path) as f:
-        return {k: f[k] for k in f.files}
-
-
-def summarize_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per suite × scenario × method: success rate with Wilson 95 % CI and metric statistics."""
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
-    for r in records:
-        groups.setdefault((r["suite"], r["scenario"], r["method"]), []).append(r)
-    rows = []
-    for (suite, scen, method), rs in sorted(groups.items()):
-        k = sum(bool(r.get("success")) for r in rs)
-        lo, hi = wilson_interval(k, len(rs))
-        ok = [r for r in rs if r.get("success")]
-        row: dict[str, Any] = {
-            "suite": suite, "scenario": scen, "method": method, "n": len(rs), "successes": k,
-            "success_rate": k / len(rs), "success_ci95": [lo, hi],
-            "statuses": {s: sum(r.get("status") == s for r in rs) for s in sorted({str(r.get("status")) for r in rs})},
-        }
-        for key in ("iterations", "rmse_image", "rmse_position_m", "rmse_orientation_deg", "camera_path_m",
-                    "max_retreat_m", "manipulability_mean", "manipulability_min", "final_position_error_m",
-                    "final_orientation_error_deg", "fov_fraction", "step_time_us"):
-            row[key] = describe(r.get(key) for r in (ok if key.startswith("final") or key == "iterations" else rs))
-        lows = [r["feature_error_range"][0] for r in rs if r.get("feature_error_range") and r["feature_error_range"][0] is not None]
-        highs = [r["feature_error_range"][1] for r in rs if r.get("feature_error_range") and r["feature_error_range"][1] is not None]
-        row["feature_error_range"] = [float(np.mean(lows)) if lows else None, float(np.mean(highs)) if highs else None]
-        row["joint_limit_violations"] = int(sum(r.get("joint_limit_violations") or 0 for r in rs))
-        rows.append(row)
-    return rows
 
 
 def _train_hdvs_nn(out: Path, quick: bool, progress: bool, with_anchors: bool) -> dict[str, str]:
@@ -208,7 +155,7 @@ def run_servo_bench(
             try:
                 for record, trace in results:
                     if trace is not None:
-                        _save_trace(out, record["id"], trace)
+                        save_trace(out, record["id"], trace)
                     fp.write(json.dumps(record) + "\n")
                     fp.flush()
                     done[record["id"]] = record
@@ -238,6 +185,6 @@ def run_servo_bench(
         "performance": perf,
     }
     write_json_atomic(out / "results.json", results)
-    from visuomotor.bench.report import write_report
+    from visuomotor.bench.servo_report import write_report
 
     return write_report(out, results, cases)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from visuomotor.bench.report import Bullets, Cell, Heading, Image, Para, Table, _save_png, fmt, render_html, render_markdown
+from visuomotor.reporting import Bullets, Cell, Heading, Image, Para, Table, save_png, fmt, render_html, render_markdown
 from visuomotor.io import write_text_atomic
 
 DASH = "—"
@@ -57,7 +57,7 @@ def _figure(out: Path, res: dict[str, Any]) -> list[Any]:
         ax2.set_xticks(x, tasks, rotation=15, fontsize=8)
         ax2.set_ylabel("mean completion time of successes (s)")
         ax2.legend(fontsize=7, title="phase (left bar: Cartesian)", title_fontsize=7)
-        rel = _save_png(fig, out / "figures" / "table54.png")
+        rel = save_png(fig, out / "figures" / "table54.png")
     except Exception as exc:  # noqa: BLE001 - a broken figure must not cost the report
         warnings.warn(f"teleop report: figure failed: {exc!r}", stacklevel=2)
         return [Para(f"The figure could not be drawn: {exc!r}", "warn")]

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from visuomotor.bench.report import Bullets, Heading, Image, Para, _save_png, render_html, render_markdown
+from visuomotor.reporting import Bullets, Heading, Image, Para, save_png, render_html, render_markdown
 from visuomotor.io import write_json_atomic, write_text_atomic
 
 #: the issue's targets for the tracker
@@ -65,6 +65,6 @@ def write_track(out: str | Path, res: dict[str, Any]) -> Path:
         if lost.size:
             ax.plot(lost, np.zeros(lost.size), "|", color="r", label="lost")
         ax.legend(fontsize=7)
-    blocks.append(Image(_save_png(fig, out / "figures" / "errors.png"), "pose error per frame (gaps: no pose)"))
+    blocks.append(Image(save_png(fig, out / "figures" / "errors.png"), "pose error per frame (gaps: no pose)"))
     write_text_atomic(out / "report.md", render_markdown(blocks))
     return write_text_atomic(out / "report.html", render_html(blocks, "visuomotor — tracker"))

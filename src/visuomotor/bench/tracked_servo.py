@@ -112,7 +112,7 @@ def run_tracked_servo_bench(out: str | Path, n_starts: int = 10, workers: int = 
                       "passed": all((r["success"]["rate"] or 0) >= TARGET_RATE for r in rows),
                       "best": best["method"]}}
     write_json_atomic(out / "results.json", res)
-    from visuomotor.bench.report import Heading, Para, Table, render_html, render_markdown
+    from visuomotor.reporting import Heading, Para, Table, render_html, render_markdown
 
     def fmt(v: float | None, f: str) -> str:
         return "—" if v is None else format(v, f)

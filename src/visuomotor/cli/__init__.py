@@ -14,11 +14,20 @@ this module             ``doctor``, ``--version``
 ======================  ===========================================================================================
 
 Exit codes: 0 done, 1 the task or its target failed, 2 bad input (the message names the field and the range).
+
+A command whose ``--out`` is a folder also leaves ``DIR/command.json`` there: the command line, the start and end
+times (UTC), the exit code, the version and the machine. The results pages of the documentation
+(:mod:`visuomotor.bench.results_page`) take the command and the date of every figure from it.
 """
 
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
 
 from visuomotor.cli import calibrate, disassembly, learning, perception, servo, teleop
 from visuomotor.cli.servo import EXAMPLE_SCENARIO
@@ -63,4 +72,24 @@ def main(argv: list[str] | None = None) -> int:
             parser.parse_args([args.command, "--help"])
         parser.print_help()
         return 2
-    return int(args.func(args))
+    started = datetime.now(timezone.utc)
+    t0 = time.perf_counter()
+    rc = int(args.func(args))
+    _record_run(args, sys.argv[1:] if argv is None else list(argv), started, time.perf_counter() - t0, rc)
+    return rc
+
+
+def _record_run(args: argparse.Namespace, argv: list[str], started: datetime, wall_s: float, rc: int) -> None:
+    """Write ``DIR/command.json`` when the command's ``--out`` is a folder that exists after the run (not after bad
+    input, exit 2: such a run leaves nothing behind)."""
+    out = getattr(args, "out", None)
+    if rc == 2 or out is None or not Path(out).is_dir():
+        return
+    from visuomotor import __version__
+    from visuomotor.io import machine_info, write_json_atomic
+
+    write_json_atomic(Path(out) / "command.json", {
+        "command": shlex.join(["visuomotor", *argv]), "started_utc": started.isoformat(timespec="seconds"),
+        "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "wall_s": round(wall_s, 3),
+        "exit_code": rc, "version": __version__, "machine": machine_info(),
+    })

@@ -125,13 +125,17 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pc = sub.add_parser("calibrate", help="camera intrinsic and hand-eye calibration (thesis §7.1)",
                         description="Calibrate from rendered chessboard views (default) or a folder of real images.")
     csub = pc.add_subparsers(dest="calibrate")
-    pci = csub.add_parser("intrinsic", help="intrinsics from chessboard images (cv2.calibrateCamera)")
+    pci = csub.add_parser("intrinsic", help="intrinsics from chessboard images (cv2.calibrateCamera)",
+                          description="Writes the camera YAML (intrinsics, distortion, RMS reprojection error). "
+                                      "Exit 0, or 2 on bad input (too few views with a detected board included).")
     _calib_common(pci)
-    pci.add_argument("--out", default="out/calibration/camera.yaml")
+    pci.add_argument("--out", default="out/calibration/camera.yaml", help="output file (default: out/calibration/camera.yaml)")
     pci.set_defaults(func=_cmd_calibrate_intrinsic)
-    pch = csub.add_parser("handeye", help="eye-in-hand eMc (cv2.calibrateHandEye, Tsai/Park/Horaud/Daniilidis)")
+    pch = csub.add_parser("handeye", help="eye-in-hand eMc (cv2.calibrateHandEye, Tsai/Park/Horaud/Daniilidis)",
+                          description="Writes eMc as YAML (pose vector and matrix; with rendered views also the "
+                                      "error against the true eMc). Exit 0, or 2 on bad input.")
     _calib_common(pch)
     pch.add_argument("--poses", help="with --images: YAML list of flange poses wMe (tx ty tz θux θuy θuz), one per image")
     pch.add_argument("--method", default="tsai", choices=["tsai", "park", "horaud", "daniilidis"])
-    pch.add_argument("--out", default="out/calibration/eMc.yaml")
+    pch.add_argument("--out", default="out/calibration/eMc.yaml", help="output file (default: out/calibration/eMc.yaml)")
     pch.set_defaults(func=_cmd_calibrate_handeye)

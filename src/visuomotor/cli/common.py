@@ -7,6 +7,22 @@ import sys
 from pathlib import Path
 
 
+#: the exit-code sentence of every benchmark's ``--help`` (``cli/__init__`` states the convention)
+BENCH_EXIT = ("Exit 0 when every run finished (met and missed targets are in the report), 1 when a run crashed, "
+              "2 on bad input.")
+
+
+def _crashed(records: list[dict], what: str = "run") -> int:
+    """Exit code of a finished benchmark: 1 (after naming them) when some records crashed, else 0."""
+    bad = [r for r in records if r.get("status") in ("error", "invalid")]
+    for r in bad[:5]:
+        print(f"crashed {what} {r.get('id') or r.get('folder') or '?'}: {r.get('error_message') or r.get('error')}",
+              file=sys.stderr)
+    if bad:
+        print(f"{len(bad)} {what}(s) crashed; the report counts them", file=sys.stderr)
+    return 1 if bad else 0
+
+
 def _progress(args: argparse.Namespace) -> bool:
     """Progress bars only on a terminal (and not with --no-progress): redirected output gets no carriage-return
     frames."""

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import _one_line, _pack_params, _split_list
+from visuomotor.cli.common import BENCH_EXIT, _crashed, _one_line, _pack_params, _split_list
 
 
 def _cell_list(pack_name: str) -> int:
@@ -222,7 +222,8 @@ def _cmd_bench_cell(args: argparse.Namespace) -> int:
         print(f"{mark} {t['target']} [{t['scope']}]: {t['display']}")
     print(f"targets met: {sum(bool(t['passed']) for t in judged)}/{len(judged)}; "
           f"report: {Path(args.out) / 'report.html'} (and report.md, results.json)")
-    return 0
+    trials = res.get("trials")
+    return _crashed(trials if isinstance(trials, list) else [], "trial")
 
 
 def _disassemble_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
@@ -379,7 +380,7 @@ def _cmd_bench_disassembly(args: argparse.Namespace) -> int:
         print(f"{mark} {t['target']} [{t['scope']}]: {t['display']}")
     print(f"targets met: {sum(bool(t['passed']) for t in judged)}/{len(judged)}; "
           f"report: {Path(args.out) / 'report.html'} (and report.md, results.json)")
-    return 0
+    return _crashed(res.get("runs") or [])
 
 
 def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -390,7 +391,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "seeded trials (targets cycle through the skill's target pool), in a process pool; finished trials go to "
         "DIR/trials.jsonl at once (--resume skips them). Writes DIR/results.json, DIR/report.md and DIR/report.html "
         "with the targets (nominal verified success, fault handled, silent failures, force and joint/torque limits, "
-        "real-time factor, render speed) as PASS/FAIL with the measured numbers."))
+        "real-time factor, render speed) as PASS/FAIL with the measured numbers. " + BENCH_EXIT))
     pbl.add_argument("--out", default="out/bench_cell", help="output folder (default: out/bench_cell)")
     pbl.add_argument("--quick", action="store_true", help="3 seeds per condition, no dynamic servo rerun")
     pbl.add_argument("--seeds", type=int, default=None, help="trials per skill × condition (default 20, quick 3)")
@@ -413,7 +414,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "DIR/runs/<R>_s<seed>/ with its own report, in a process pool; every run checkpoints after each task, "
         "--resume skips finished runs and resumes unfinished ones. Writes DIR/results.json, DIR/report.md and "
         "DIR/report.html with the targets (completion, precedence, automated share at rate 0, multi- vs "
-        "single-arm makespan, planning and re-planning time) as PASS/MISS with the measured numbers."))
+        "single-arm makespan, planning and re-planning time) as PASS/MISS with the measured numbers. " + BENCH_EXIT))
     pbd.add_argument("--out", default="out/bench_disassembly", help="output folder (default: out/bench_disassembly)")
     pbd.add_argument("--quick", action="store_true", help="pack mini_stack, rates 0 and 0.3, 1 seed (minutes)")
     pbd.add_argument("--seeds", type=int, default=None, help="runs per fault rate (default 2, quick 1)")

@@ -32,7 +32,12 @@ def _cmd_lolimot_fit(args: argparse.Namespace) -> int:
     from visuomotor.learn.hdvs_data import load_dataset
     from visuomotor.learn.hdvs_nn import fit_hdvs_model
 
-    data = load_dataset(args.data)
+    try:
+        data = load_dataset(args.data)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"error: --data {args.data}: cannot read the dataset ({_one_line(exc)}); make one with "
+              "`visuomotor lolimot generate`", file=sys.stderr)
+        return 2
     mm = args.max_models[0] if len(args.max_models) == 1 else args.max_models
     try:
         bar, update = _bar("fit", _progress(args))
@@ -57,8 +62,17 @@ def _cmd_lolimot_evaluate(args: argparse.Namespace) -> int:
     from visuomotor.learn import LolimotRegressor
     from visuomotor.learn.hdvs_data import load_dataset
 
-    model = LolimotRegressor.load(args.model)
-    report = evaluate(model, load_dataset(args.data), Path(args.out), anchors=not args.no_anchors)
+    try:
+        model = LolimotRegressor.load(args.model)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"error: --model {args.model}: cannot read the model ({_one_line(exc)})", file=sys.stderr)
+        return 2
+    try:
+        data = load_dataset(args.data)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"error: --data {args.data}: cannot read the dataset ({_one_line(exc)})", file=sys.stderr)
+        return 2
+    report = evaluate(model, data, Path(args.out), anchors=not args.no_anchors)
     print(f"report: {report}")
     return 0
 
@@ -174,13 +188,19 @@ def _cmd_evaluate_vs(args: argparse.Namespace) -> int:
 
     env_cfg = _json_arg(args.env, "--env")
     methods = expert_methods(env_cfg) if not args.no_experts else {}
-    for run in args.runs:
-        name = Path(run).name
-        if args.deploy:
-            for deploy in args.deploy:
-                methods[f"{name} [{deploy}]"] = load_run_policy(run, deploy)
-        else:
-            methods[name] = load_run_policy(run)
+    try:
+        for run in args.runs:
+            name = Path(run).name
+            if not (Path(run) / "config.json").exists():
+                raise ValueError(f"{run} is not a training run folder (no config.json)")
+            if args.deploy:
+                for deploy in args.deploy:
+                    methods[f"{name} [{deploy}]"] = load_run_policy(run, deploy)
+            else:
+                methods[name] = load_run_policy(run)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return 2
     if not methods:
         print("nothing to evaluate: give run folders or drop --no-experts", file=sys.stderr)
         return 2
@@ -255,7 +275,7 @@ def _cmd_sweep_contact(args: argparse.Namespace) -> int:
 def _cmd_bench_contact(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from visuomotor.bench.contact import ContactBenchConfig, run_contact_bench
+    from visuomotor.bench.contact import STAGES, ContactBenchConfig, run_contact_bench
 
     fields = _json_arg(args.set, "--set")
     for k in ("rl_episodes", "heightmap_episodes", "bounded_episodes", "jobs", "trials", "lbmpc_samples", "seed"):
@@ -267,7 +287,11 @@ def _cmd_bench_contact(args: argparse.Namespace) -> int:
     except ValidationError as exc:
         print(f"invalid benchmark configuration:\n{exc}", file=sys.stderr)
         return 2
-    stages = tuple(args.stages.split(",")) if args.stages else None
+    stages = tuple(x.strip() for x in args.stages.split(",") if x.strip()) if args.stages else None
+    unknown = sorted(set(stages or ()) - set(STAGES))
+    if unknown:
+        print(f"error: unknown stage(s) {', '.join(unknown)}; accepted: {', '.join(STAGES)}", file=sys.stderr)
+        return 2
     run_contact_bench(cfg, args.out, stages=stages)
     print(f"report: {Path(args.out) / 'report.md'} (and report.html, results.json)")
     return 0
@@ -295,7 +319,7 @@ def _cmd_bench_rl_throughput(args: argparse.Namespace) -> int:
 def _add_sweep_contact(swsub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     psc = swsub.add_parser("contact", help="TD3 seeds on the contact envs with their case-study RMSEs (thesis ch. 4)",
                            description="One resumable training run per seed, each evaluated on the Table 4.3 cases; "
-                                       "writes DIR/sweep.json.")
+                                       "writes DIR/sweep.json. Exit 0 when every run finished, 2 on bad input.")
     psc.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     psc.add_argument("--episodes", type=int, default=3000)
     psc.add_argument("--surface", choices=["planar", "heightmap"], default="planar")
@@ -304,7 +328,7 @@ def _add_sweep_contact(swsub: argparse._SubParsersAction) -> None:  # type: igno
     psc.add_argument("--backend", choices=["sequential", "processes", "ray"], default="processes")
     psc.add_argument("--workers", type=int, default=2)
     psc.add_argument("--ray-address", default=None, help="address of an existing Ray cluster")
-    psc.add_argument("--out", default="out/sweep_contact")
+    psc.add_argument("--out", default="out/sweep_contact", help="output folder (default: out/sweep_contact)")
     psc.add_argument("--no-progress", action="store_true")
     psc.set_defaults(func=_cmd_sweep_contact)
 
@@ -316,8 +340,9 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pbc = bsub.add_parser("contact", help="the chapter-4 contact-rich path-following benchmark", description=(
         "Env speed, demonstrations and workspace volumes, TD3 training (cases 1-3, resumable), LBMPC, the Table 4.3 "
         "case studies against FDM-H/L, LBMPC and a hybrid force/position controller, heightmap paths and Table 4.6; "
-        "writes DIR/results.json, DIR/report.md and DIR/report.html. A rerun continues where it stopped."))
-    pbc.add_argument("--out", default="out/bench_contact")
+        "writes DIR/results.json, DIR/report.md and DIR/report.html. A rerun continues where it stopped. Exit 0 when "
+        "every stage finished (met and missed targets are in the report), 2 on bad input."))
+    pbc.add_argument("--out", default="out/bench_contact", help="output folder (default: out/bench_contact)")
     pbc.add_argument("--quick", action="store_true", help="CI-sized run of the same code paths (minutes)")
     pbc.add_argument("--rl-episodes", type=int, default=None, help="case-1 training episodes (default 3000)")
     pbc.add_argument("--heightmap-episodes", type=int, default=None, help="case-2 training episodes (default 2000)")
@@ -334,20 +359,22 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pbr = bsub.add_parser("rl-throughput", help="AORLD training speed: env steps/s and updates/s per VecEnv size and "
                           "update ratio, and the sbx (JAX) backend", description=(
         "Trains each configuration shortly after its warm-up and writes DIR/rl_throughput.json and "
-        "DIR/report.{md,html}. sbx is measured when installed (pip install sbx-rl)."))
+        "DIR/report.{md,html}. sbx is measured when installed (pip install sbx-rl). Exit 0, or 2 on bad input."))
     pbr.add_argument("--variant", default="hp", help="AORLD variant (default hp)")
     pbr.add_argument("--grid", nargs="+", default=None, metavar="N:R",
                      help="n_envs:gradient-steps-per-env-step pairs (default 1:1 4:1 4:0.5 4:0.25 8:0.25)")
     pbr.add_argument("--steps", type=int, default=4000, help="learning steps per configuration (default 4000)")
     pbr.add_argument("--no-sbx", action="store_true", help="skip the sbx comparison")
-    pbr.add_argument("--out", type=Path, default=Path("out/bench_rl_throughput"))
+    pbr.add_argument("--out", type=Path, default=Path("out/bench_rl_throughput"),
+                     help="output folder (default: out/bench_rl_throughput)")
     pbr.set_defaults(func=_cmd_bench_rl_throughput)
     pl = sub.add_parser("lolimot", help="LoLiMoT approximation of the HDVS law (thesis §2.3.3)",
                         description="Generate HDVS training data, fit LoLiMoT networks, evaluate them against anchors.")
     lsub = pl.add_subparsers(dest="lolimot")
     pg = lsub.add_parser("generate", help="sample feature errors and analytic HDVS velocities",
-                         description="Writes an .npz with X_train, y_train, X_test, y_test (70/30) and metadata.")
-    pg.add_argument("--out", default="out/lolimot/hdvs_data.npz")
+                         description="Writes an .npz with X_train, y_train, X_test, y_test (70/30) and metadata. "
+                                     "Exit 0, or 2 on bad input.")
+    pg.add_argument("--out", default="out/lolimot/hdvs_data.npz", help="output file (default: out/lolimot/hdvs_data.npz)")
     pg.add_argument("--samples", type=int, default=76_000, help="number of samples (thesis: 76000)")
     pg.add_argument("--noise-px", type=float, default=1.0, help="Gaussian input noise on the training split (px)")
     pg.add_argument("--test-noise-px", type=float, default=1.0,
@@ -362,9 +389,9 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pg.add_argument("--seed", type=int, default=0)
     pg.add_argument("--no-progress", action="store_true")
     pg.set_defaults(func=_cmd_lolimot_generate)
-    pf = lsub.add_parser("fit", help="fit one LoLiMoT tree per output", description="Fit and save a model (.npz).")
+    pf = lsub.add_parser("fit", help="fit one LoLiMoT tree per output", description="Fit and save a model (.npz). Exit 0, or 2 on bad input (e.g. an unreadable --data).")
     pf.add_argument("--data", required=True)
-    pf.add_argument("--out", default="out/lolimot/hdvs_lolimot.npz")
+    pf.add_argument("--out", default="out/lolimot/hdvs_lolimot.npz", help="output file (default: out/lolimot/hdvs_lolimot.npz)")
     pf.add_argument("--max-models", type=int, nargs="+", default=[10], help="one value, or one per output")
     pf.add_argument("--k-sigma", type=float, default=1.0 / 3.0)
     pf.add_argument("--premise", choices=["camera", "errors"], default="camera",
@@ -378,10 +405,11 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pf.add_argument("--no-progress", action="store_true")
     pf.set_defaults(func=_cmd_lolimot_fit)
     pe = lsub.add_parser("evaluate", help="RMSE curves, timings and scikit-learn anchors",
-                         description="Writes DIR/lolimot.json, lolimot.md, lolimot.html and figures.")
+                         description="Writes DIR/lolimot.json, lolimot.md, lolimot.html and figures. Exit 0, or 2 on "
+                                     "bad input.")
     pe.add_argument("--data", required=True)
     pe.add_argument("--model", required=True)
-    pe.add_argument("--out", default="out/lolimot")
+    pe.add_argument("--out", default="out/lolimot", help="output folder (default: out/lolimot)")
     pe.add_argument("--no-anchors", action="store_true", help="skip the MLP and gradient-boosting anchors")
     pe.set_defaults(func=_cmd_lolimot_evaluate)
 
@@ -389,7 +417,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     tsub = pt.add_subparsers(dest="train")
     ptv = tsub.add_parser("vs", help="AORLD TD3/DDPG on visuomotor/VisualServo-v0 (thesis ch. 3)", description=(
         "Trains one agent with progress bar, periodic checkpoints (model + replay buffer) and resume; writes "
-        "DIR/monitor.csv, DIR/progress/progress.csv, DIR/model.zip and DIR/summary.json."))
+        "DIR/monitor.csv, DIR/progress/progress.csv, DIR/model.zip and DIR/summary.json. Exit 0, or 2 on bad input."))
     ptv.add_argument("--algo", choices=["td3", "ddpg"], default=None, help="td3 (default) or ddpg (case 1)")
     ptv.add_argument("--variant", choices=RUN_VARIANTS, default=None,
                      help="none | cl | hl | hf | hp | filter (case-1 DDPG) | residual (residual TD3 on HDVS)")
@@ -415,7 +443,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     ptv.add_argument("--env", default=None, help="JSON object of VisualServoConfig overrides")
     ptv.add_argument("--set", default=None, help="JSON object of further TrainConfig fields, e.g. "
                      "'{\"her\": true, \"eval_every\": 5000, \"net_arch\": [256, 256]}'")
-    ptv.add_argument("--out", default=None, help="run folder (default out/train_vs/ALGO-VARIANT-sSEED)")
+    ptv.add_argument("--out", default=None, help="run folder (default: out/train_vs/ALGO-VARIANT-sSEED)")
     ptv.add_argument("--no-resume", action="store_true", help="start over even if the folder holds a checkpoint")
     ptv.add_argument("--no-progress", action="store_true")
     ptv.set_defaults(func=_cmd_train_vs)
@@ -423,7 +451,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     ptc = tsub.add_parser("contact", help="TD3/DDPG on the contact path-following envs (thesis ch. 4)", description=(
         "Trains one agent on visuomotor/ContactPath-v0 (planar) or ContactPathHeightmap-v0 with the curriculum DR, "
         "progress bar, checkpoints and resume (the curriculum's episode counter resumes too); same outputs as "
-        "'train vs'."))
+        "'train vs'. Exit 0, or 2 on bad input."))
     ptc.add_argument("--surface", choices=["planar", "heightmap"], default="planar")
     ptc.add_argument("--algo", choices=["td3", "ddpg"], default=None)
     ptc.add_argument("--seed", type=int, default=None)
@@ -439,7 +467,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     ptc.add_argument("--tensorboard", action="store_true", default=None)
     ptc.add_argument("--env", default=None, help="JSON object of ContactPathConfig overrides")
     ptc.add_argument("--set", default=None, help="JSON object of further TrainConfig fields")
-    ptc.add_argument("--out", default=None, help="run folder (default out/train_contact/TASK-ALGO-sSEED)")
+    ptc.add_argument("--out", default=None, help="run folder (default: out/train_contact/TASK-ALGO-sSEED)")
     ptc.add_argument("--no-resume", action="store_true")
     ptc.add_argument("--no-progress", action="store_true")
     ptc.set_defaults(func=_cmd_train_contact)
@@ -447,7 +475,9 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pev = sub.add_parser("evaluate", help="evaluate controllers", description="Evaluation reports.")
     esub = pev.add_subparsers(dest="evaluate")
     pevs = esub.add_parser("vs", help="trained policies vs IBVS/PBVS/HDVS on the same starts (Table 3.2)",
-                           description="Writes DIR/evaluation.json, DIR/report.md and DIR/report.html.")
+                           description="Writes DIR/evaluation.json, DIR/report.md and DIR/report.html (--protocol table32: "
+                                       "DIR/table32.json and its report). Exit 0 (table32: when the target is "
+                                       "met), 1 when table32's target is missed, 2 on bad input.")
     pevs.add_argument("runs", nargs="*", help="training run folders")
     pevs.add_argument("--episodes", type=int, default=20)
     pevs.add_argument("--first-seed", type=int, default=100_000)
@@ -464,14 +494,15 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pevs.add_argument("--deploy", nargs="+", choices=["bounded", "free"], default=None,
                       help="deployment modes of every run (table32 default: both; starts default: the run's own)")
     pevs.add_argument("--quiet", action="store_true", help="table32: no per-method progress lines")
-    pevs.add_argument("--out", default="out/evaluate_vs")
+    pevs.add_argument("--out", default="out/evaluate_vs", help="output folder (default: out/evaluate_vs)")
     pevs.set_defaults(func=_cmd_evaluate_vs)
 
     psw = sub.add_parser("sweep", help="grids of training runs", description="Variant × seed grids with one report.")
     swsub = psw.add_subparsers(dest="sweep")
     _add_sweep_contact(swsub)
     psv = swsub.add_parser("vs", help="AORLD variants × seeds, steps-to-threshold (thesis ch. 3 headline)",
-                           description="Writes DIR/sweep.json, DIR/report.md, DIR/report.html and DIR/runs/*.")
+                           description="Writes DIR/sweep.json, DIR/report.md, DIR/report.html and DIR/runs/*. Exit 0 when "
+                                       "every run finished, 2 on bad input.")
     psv.add_argument("--variants", nargs="+", default=None, help="default: none cl hl hf hp residual")
     psv.add_argument("--seeds", type=int, nargs="+", default=None, help="default: 0 1 2 3 4")
     psv.add_argument("--algo", choices=["td3", "ddpg"], default=None)
@@ -488,7 +519,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     psv.add_argument("--set", default=None, help="JSON TrainConfig fields for every run")
     psv.add_argument("--configs", default=None, help="JSON object of named configurations usable in --variants, e.g. "
                      "'{\"hp-boost3\": {\"variant\": \"hp\", \"relax\": \"boost\", \"relax_max\": 3}}'")
-    psv.add_argument("--out", default="out/sweep_vs")
+    psv.add_argument("--out", default="out/sweep_vs", help="output folder (default: out/sweep_vs)")
     psv.add_argument("--no-progress", action="store_true")
     psv.add_argument("--report-only", action="store_true",
                      help="re-read the run folders of DIR (e.g. after extending runs) and rewrite sweep.json and the report")

@@ -152,7 +152,8 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "occluders) with domain randomization; ground truth (boxes, instance masks, 6-D poses, classes) from the "
         "simulator. Writes DIR/images/, DIR/annotations/{train,val}.json (COCO) and DIR/dataset.json; finished "
         "scenes are reused on a rerun. Exit 0, or 2 on bad input."))
-    ppd.add_argument("--out", required=True, type=Path, help="output folder")
+    ppd.add_argument("--out", type=Path, default=Path("out/perception/dataset"),
+                     help="output folder (default: out/perception/dataset)")
     ppd.add_argument("--images", type=int, default=200, help="number of images (default 200)")
     ppd.add_argument("--seed", type=int, default=0)
     ppd.add_argument("--split", type=float, default=0.7, help="fraction of the scenes in train (default 0.7)")
@@ -170,8 +171,10 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "Trains the anchor-free detector of visuomotor.perception.detector on DATA's train split. Writes "
         "MODEL/model.pt, MODEL/checkpoint.pt (every epoch), MODEL/train_log.jsonl and MODEL/train_summary.json; a "
         "rerun resumes from the checkpoint. Exit 0, or 2 on bad input."))
-    ppt.add_argument("--data", required=True, type=Path, help="dataset folder (visuomotor perception dataset)")
-    ppt.add_argument("--out", required=True, type=Path, help="model folder")
+    ppt.add_argument("--data", type=Path, default=Path("out/perception/dataset"),
+                     help="dataset folder of `visuomotor perception dataset` (default: out/perception/dataset)")
+    ppt.add_argument("--out", type=Path, default=Path("out/perception/model"),
+                     help="model folder (default: out/perception/model)")
     ppt.add_argument("--epochs", type=int, default=30)
     ppt.add_argument("--batch", type=int, default=8)
     ppt.add_argument("--lr", type=float, default=2e-3)
@@ -188,9 +191,12 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "and instance counts, PR curves, confusion matrix, inference time), figures and DIR/report.{md,html}. "
         "--second scores a second dataset (e.g. another generator seed with --randomization strong) and reports "
         "the gap. Exit 0, or 2 on bad input."))
-    ppe.add_argument("--data", required=True, type=Path)
-    ppe.add_argument("--model", required=True, type=Path, help="model folder or model.pt")
-    ppe.add_argument("--out", required=True, type=Path)
+    ppe.add_argument("--data", type=Path, default=Path("out/perception/dataset"),
+                     help="dataset folder (default: out/perception/dataset)")
+    ppe.add_argument("--model", type=Path, default=Path("out/perception/model"),
+                     help="model folder or model.pt (default: out/perception/model)")
+    ppe.add_argument("--out", type=Path, default=Path("out/perception/evaluate"),
+                     help="output folder (default: out/perception/evaluate)")
     ppe.add_argument("--split", default="val", help="train | val (default val)")
     ppe.add_argument("--second", type=Path, default=None, help="a second dataset scored on the same split")
     ppe.add_argument("--max-images", type=int, default=None)

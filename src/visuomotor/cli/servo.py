@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import _progress
+from visuomotor.cli.common import BENCH_EXIT, _crashed, _progress
 
 
 EXAMPLE_SCENARIO = """\
@@ -98,12 +98,22 @@ def _cmd_servo(args: argparse.Namespace) -> int:
 def _cmd_bench_servo(args: argparse.Namespace) -> int:
     from visuomotor.bench.servo import run_servo_bench
 
+    from visuomotor.bench.cases import SUITES
+
+    accepted = [*SUITES, "perf", "lolimot"]
+    unknown = sorted(set(args.suites or []) - set(accepted))
+    if unknown:
+        print(f"error: unknown suite(s) {', '.join(unknown)}; accepted: {', '.join(accepted)}", file=sys.stderr)
+        return 2
     report = run_servo_bench(
         Path(args.out), quick=args.quick, workers=args.workers, resume=not args.no_resume,
         suites=args.suites, progress=_progress(args),
     )
     print(f"report: {report}")
-    return 0
+    import json
+
+    records = json.loads((Path(args.out) / "results.json").read_text()).get("records") or []
+    return _crashed(records)
 
 
 def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -130,7 +140,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
 
     pbs = bsub.add_parser("servo", help="the chapter-2 visual-servoing benchmark", description=(
         "Classic cases, thesis cases 1-3, a randomized robustness suite and timings; writes DIR/results.json, "
-        "DIR/report.md and DIR/report.html with figures. Interrupted runs resume from DIR/partial.jsonl."))
+        "DIR/report.md and DIR/report.html with figures. Interrupted runs resume from DIR/partial.jsonl. " + BENCH_EXIT))
     pbs.add_argument("--out", default="out/bench_servo", help="output folder (default: out/bench_servo)")
     pbs.add_argument("--quick", action="store_true", help="small configuration (minutes instead of tens of minutes)")
     pbs.add_argument("--workers", type=int, default=None, help="worker processes (default: number of cores)")

@@ -110,7 +110,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     """Add this group's sub-commands to the top-level parser (``sub``) and to ``bench`` (``bsub``)."""
     pbk = bsub.add_parser("console", help="the operator console's key-to-frame latency and frames/s per view",
                           description=("Runs the console in this process and a WebSocket client on 127.0.0.1 that "
-                                       "presses keys; writes DIR/results.json and DIR/report.md."))
+                                       "presses keys; writes DIR/results.json and DIR/report.md. Exit 0, or 2 on bad input."))
     pbk.add_argument("--out", default="out/bench_console", help="output folder (default: out/bench_console)")
     pbk.add_argument("--duration", type=float, default=10.0, help="seconds measured (default 10)")
     pbk.add_argument("--fps", type=float, default=20.0, help="frames/s requested per view (default 20)")
@@ -124,7 +124,8 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "(Cartesian mapping) and the leader arm (joint mirroring), N seeds each: success rate, completion time with "
         "phase shares, failure causes, peak force, SMD between the mappings, recording overhead; the thesis' "
         "Table 5.4 beside ours. Writes DIR/results.json, report.md, report.html; items checkpoint to "
-        "DIR/partial.jsonl and a rerun resumes. Exit 1 if any item crashed."))
+        "DIR/partial.jsonl and a rerun resumes. Exit 0 when every item finished, 1 if any item crashed, 2 on bad "
+        "input."))
     pbt.add_argument("--out", default="out/bench_teleop", help="output folder (default: out/bench_teleop)")
     pbt.add_argument("--quick", action="store_true", help="one target per task, one seed (about a minute)")
     pbt.add_argument("--seeds", type=int, default=None, help="trials per task and mapping (default 10, quick 1)")
@@ -137,7 +138,8 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "Serves http://HOST:PORT/ (127.0.0.1 by default): two fixed camera views and the eye-in-hand view "
         "streamed from the simulation, the flagged step with its level, live force/torque, and takeover controls "
         "(keyboard, the browser Gamepad API, a clutch, done/abort). The cell is in the state of the task's "
-        "target, the teleoperated arm is the one with the task's tool."))
+        "target, the teleoperated arm is the one with the task's tool. Runs until interrupted (Ctrl-C): exit 0, "
+        "or 2 on bad input."))
     _teleop_task_args(pco)
     pco.add_argument("--host", default="127.0.0.1")
     pco.add_argument("--port", type=int, default=8765)

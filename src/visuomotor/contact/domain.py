@@ -1,4 +1,4 @@
-r"""Domain randomization of the workpiece (thesis §4.3.2, Table 4.2, eqs. 4.11–4.13, errata A13).
+r"""Domain randomization of the workpiece (thesis §4.3.2, Table 4.2, eqs. 4.11–4.13, deviation A13).
 
 :class:`ParameterRange` is one randomized quantity with its global range ``[l₋, l₊]`` and the space it is
 sampled in (``"log10"`` for stiffness — Table 4.2's log-uniform — or ``"linear"``). :class:`LinearCurriculum`
@@ -77,7 +77,7 @@ class LinearCurriculum(BaseModel):
 STIFFNESS = ParameterRange(low=1e4, high=1e9, space="log10")
 FRICTION = ParameterRange(low=0.1, high=1.2, space="linear")
 
-#: Table 4.3 (errata A12: the frictions of cases 3 and 4 lie outside the 0.1–1.2 training range)
+#: Table 4.3 (deviation A12: the frictions of cases 3 and 4 lie outside the 0.1–1.2 training range)
 CASE_STUDIES: dict[str, dict[str, float | bool]] = {
     "case1": {"stiffness": 9.22116e7, "friction": 0.95413, "in_distribution": True},
     "case2": {"stiffness": 2.19674e6, "friction": 0.797441, "in_distribution": True},

@@ -5,7 +5,7 @@ Thesis eqs. 4.6–4.7: :math:`\ddot q = H^{-1}J^\top f` (no gravity, no Coriolis
 ``K_p = diag(10, 10, 200, 1, 1, 1)``, both ``K_d = diag(1, 1, 1, 0.1, 0.1, 0.1)`` (:func:`fdm_h`,
 :func:`fdm_l`).
 
-The loop is the one of the FZI ``cartesian_controllers`` forward-dynamics solver (algorithms.md §3.2),
+The loop is the one of the FZI ``cartesian_controllers`` forward-dynamics solver (a public ROS package),
 written from its description. Each call of :meth:`FDMController.command`:
 
 1. synchronise the internal model with the measured joints, ``q = q_last = q_measured`` (the internal joint
@@ -31,7 +31,7 @@ Mass models (``FDMConfig.mass_model``): ``"iiwa"`` — the rigid-body H of the L
 1 kg·m² end link, :func:`~visuomotor.robots.dynamics.fzi_inertia`). A custom model can be passed to the
 controller.
 
-Stability (algorithms.md §3.3): along one Cartesian axis with effective mass ``m`` the update is the linear map
+Stability: along one Cartesian axis with effective mass ``m`` the update is the linear map
 of :func:`axis_iteration_matrix` on ``(x_k, v_k, e_{k−1})``. With ``dt_int = 0.02``, ``damping = 0.9``, FDM-H's
 z gain (K_p = 1000, K_d = 1) has spectral radius 1.118 for FZI's 1 kg end mass — unstable — and 0.984 for 5 kg
 (stable from ≈ 3.4 kg). The real iiwa has Λ_zz ≈ 4.2 kg at the test pose (stable) but only ≈ 0.001 kg·m² about
@@ -150,7 +150,7 @@ def fdm_l(**overrides: object) -> FDMConfig:
 
 
 # ---------------------------------------------------------------------------------------------------------
-# one-axis linear analysis (algorithms.md §3.3)
+# one-axis linear analysis (see the module docstring)
 # ---------------------------------------------------------------------------------------------------------
 def axis_iteration_matrix(mass: float, kp: float, kd: float, dt_int: float = 0.02, damping: float = 0.9) -> FloatArray:
     r"""3×3 matrix ``A`` of one internal iteration along one axis of effective mass ``mass`` (kg or kg·m²),

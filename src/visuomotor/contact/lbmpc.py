@@ -1,6 +1,6 @@
 r"""Learning-based MPC (LBMPC) baseline for contact-rich path following — thesis-described, parameters ours.
 
-Thesis ch. 4 (eqs. 4.4–4.5, 4.8–4.9; algorithms.md §4) compares its RL agent with an LBMPC controller: a
+Thesis ch. 4 (eqs. 4.4–4.5, 4.8–4.9) compares its RL agent with an LBMPC controller: a
 recurrent (LSTM) model of the contact dynamics ``x_{k+1} = f(x_k, u_k)`` is trained offline on trajectories
 collected by admittance controllers (~100k samples), and at every control step the trajectory optimisation
 
@@ -10,7 +10,7 @@ is solved approximately by forward shooting with sample-based optimisation, in r
 ``L = −r`` and ``r = −w_d d² − w_s|s|/‖c‖ − w_u‖u‖²`` (w_d = 1000, w_s = 10, w_u = 1e-6).
 
 The thesis does not give the horizon, sample count, ``u_max`` or network sizes; everything below that is not in
-the list above is **ours** (defaults from algorithms.md §4.2):
+the list above is **ours** (common choices for a learned-model CEM planner):
 
 * :class:`LSTMDynamics` — 1-layer LSTM (64 units) over normalised ``(x_k, u_k)`` with a linear head predicting the
   normalised increment ``Δx = x_{k+1} − x_k``; the normalisation statistics live in module buffers (saved with
@@ -88,7 +88,7 @@ class _Strict(BaseModel):
 
 
 class DynamicsTrainConfig(_Strict):
-    """Model size and training of :func:`fit_dynamics` (parameters ours; algorithms.md §4.2)."""
+    """Model size and training of :func:`fit_dynamics` (parameters ours)."""
 
     hidden_size: int = Field(64, ge=1, le=4096, description="LSTM units")
     num_layers: int = Field(1, ge=1, le=8, description="stacked LSTM layers")
@@ -110,7 +110,7 @@ class DynamicsTrainConfig(_Strict):
 
 
 class CEMConfig(_Strict):
-    """Cross-entropy planner of :class:`CEMPlanner` (parameters ours; algorithms.md §4.2)."""
+    """Cross-entropy planner of :class:`CEMPlanner` (parameters ours)."""
 
     horizon: int = Field(8, ge=1, le=1000, description="N, steps (50 Hz)")
     samples: int = Field(512, ge=1, le=1_000_000, description="K, sequences per iteration")

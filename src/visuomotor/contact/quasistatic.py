@@ -1,7 +1,7 @@
 r"""Quasi-static series-spring contact with stick–slip friction, stable at 50 Hz for 1e4–1e9 N/m (thesis ch. 4).
 
 Why this engine: the thesis' robot is position-controlled at ``Ts = 0.02 s``. Integrating a 1e9 N/m contact
-explicitly would need ~300 substeps per control step (ω = √(k/m); algorithms.md §5.4); the arm's joint servo,
+explicitly would need ~300 substeps per control step (ω = √(k/m) for the tool's mass); the arm's joint servo,
 however, is far faster than the commanded motion, so each control step can be *solved* as an equilibrium
 instead of integrated — algebraic, hence unconditionally stable at any stiffness, and exact in the quasi-static
 limit (checked against a fine-step dynamic reference, :mod:`visuomotor.contact.reference`).

@@ -1,4 +1,4 @@
-r"""Rewards of contact-rich path following (thesis eqs. 4.9 and 4.14, errata A14), as configuration values.
+r"""Rewards of contact-rich path following (thesis eqs. 4.9 and 4.14, deviation A14), as configuration values.
 
 .. math::
     r = −w_d d^2 − w_s \frac{|s|}{\lVert c\rVert} − w_u \lVert u\rVert^2 + w_c C − w_f(\max(f_{max}, \lVert f_e\rVert) − f_{max})
@@ -17,7 +17,7 @@ step (``"hold"``, the default for eq. 4.9, which prints no penalty: without one 
 the workspace at once than by cutting), or nothing (``"none"``).
 
 Presets: ``eq4_9`` (w_d 1000, w_s 10, w_u 1e-6), ``table4_4`` (w_d 1000, w_s 2, w_u 0.3, w_c 0.75, w_f 0.006,
-r_term 400; f_min 5 N, f_max 150 N from the code, the thesis gives none), ``as_coded`` (errata A14) and
+r_term 400; f_min 5 N, f_max 150 N from the code, the thesis gives none), ``as_coded`` (deviation A14) and
 ``tracking`` (ours, used to train the benchmark's agents): w_d = 1e5 — a 1 mm deviation costs 0.1 per step;
 with d in metres the thesis' w_d = 1000 makes even a 1 cm deviation cost only 0.1 against up to 10 for the
 slicing term, so the printed weights barely ask for accuracy — plus the code's progress reward (1000 per metre,

@@ -1,4 +1,4 @@
-r"""TCP workspace bounding from human demonstrations (thesis §4.5, case 3; errata A11).
+r"""TCP workspace bounding from human demonstrations (thesis §4.5, case 3; deviation A11).
 
 The RL agent's tool-centre-point (TCP) target is confined to a 3-D region around the demonstrated TCP paths.
 Two regions are provided, both behind the small :class:`Workspace` interface (all lengths in metres, volumes in m³):
@@ -8,8 +8,8 @@ Two regions are provided, both behind the small :class:`Workspace` interface (al
 * :class:`AlphaShapeWorkspace` — MATLAB ``alphaShape`` / ``boundary(x, y, z, s)``: a *regularised* subset of the
   Delaunay tetrahedralisation (whole tetrahedra only, hence no dangling faces, edges or points).
 
-MATLAB ``boundary`` semantics (emulated with scipy only, ``algorithms.md`` §2.5)
---------------------------------------------------------------------------------
+MATLAB ``boundary`` semantics (emulated with scipy only)
+-------------------------------------------------------
 ``s ∈ [0, 1]`` is a *shrink factor*: ``s = 0`` is the convex hull, ``s = 1`` the tightest single-region
 boundary, default 0.5. The alpha radius is chosen by rank, not by interpolation:
 
@@ -32,7 +32,7 @@ boundary, default 0.5. The alpha radius is chosen by rank, not by interpolation:
 6. Volume = ``Σ |det(p1 − p0, p2 − p0, p3 − p0)|/6`` over kept tetrahedra (never from the surface mesh, which may
    be non-manifold for tight shapes). Boundary = faces of exactly one kept tetrahedron, oriented outward.
 
-Thesis deviation (errata A11)
+Thesis deviation (deviation A11)
 -----------------------------
 The thesis reports hull 0.0016 m³, "boundary, shrink 0.4" 0.0011 m³ and "shrink 0.1" 0.00062 m³, i.e. a *smaller*
 shrink factor gave a *smaller* volume — the reverse of MATLAB semantics (``V(0.1) ≥ V(0.4)``). Use
@@ -131,7 +131,7 @@ def _validate_query(P: ArrayLike, name: str = "P") -> tuple[FloatArray, bool]:
 
 
 def matlab_shrink(shrink: float, shrink_convention: ShrinkConvention = "matlab") -> float:
-    """Convert a shrink factor to MATLAB's ``s`` (``"matlab"``: unchanged; ``"thesis"``: ``1 − s``, errata A11)."""
+    """Convert a shrink factor to MATLAB's ``s`` (``"matlab"``: unchanged; ``"thesis"``: ``1 − s``, deviation A11)."""
     try:
         s = float(shrink)
     except (TypeError, ValueError) as exc:
@@ -471,7 +471,7 @@ class AlphaShapeWorkspace(Workspace):
             points: (N, 3) points (m).
             shrink: shrink factor in [0, 1].
             shrink_convention: ``"matlab"`` (default) or ``"thesis"``, which uses ``s_matlab = 1 − shrink`` to
-                reproduce the volume ordering printed in thesis §4.5 (errata A11).
+                reproduce the volume ordering printed in thesis §4.5 (deviation A11).
             tol: containment tolerance (m).
         """
         s = matlab_shrink(shrink, shrink_convention)
@@ -567,5 +567,5 @@ def boundary(
 ) -> AlphaShapeWorkspace:
     """MATLAB-like ``[k, v] = boundary(x, y, z, s)``: returns the workspace; ``.faces``/``.vertices`` are ``k`` and
     ``.volume`` is ``v`` (m³). ``s = 0`` gives exactly the convex hull volume, ``s = 1`` the tightest single
-    region; ``shrink_convention="thesis"`` maps ``s → 1 − s`` (errata A11)."""
+    region; ``shrink_convention="thesis"`` maps ``s → 1 − s`` (deviation A11)."""
     return AlphaShapeWorkspace.from_boundary(points, s, shrink_convention, tol=tol)

@@ -2,7 +2,7 @@ r"""``visuomotor/ContactPath-v0`` and ``visuomotor/ContactPathHeightmap-v0``: a 
 drags a cutter along a path on an elastically compliant workpiece of unknown stiffness and friction
 (thesis ch. 4, §4.2–4.4).
 
-**Robot and command** (eq. 4.10, errata A15). The iiwa 14 R820 (:func:`visuomotor.robots.iiwa14_r820`, cutter
+**Robot and command** (eq. 4.10, deviation A15). The iiwa 14 R820 (:func:`visuomotor.robots.iiwa14_r820`, cutter
 TCP at ``tool_length = 0.36017`` m along A7, the author's d7) points its tool straight down. The action
 ``a ∈ [−1, 1]³`` is the TCP's linear velocity ``v = a·v_limit`` (m/s, world axes; ``v_limit = 0.05`` m/s, so at
 most 1 mm per 20 ms step) with zero angular velocity; ``Δq = Ts·J⁺(v, 0)`` (a slightly damped pseudo-inverse),
@@ -27,7 +27,7 @@ the distance to the *true* surface path point (what the benchmark's RMSE uses).
 
 **Observation** (float32, clipped to ±10).
 
-* ``obs="thesis"`` — the author's 11 values (errata A16): ``d/0.25, Δs·K, Δp·K (3), wrench/140 (6)``, with
+* ``obs="thesis"`` — the author's 11 values (deviation A16): ``d/0.25, Δs·K, Δp·K (3), wrench/140 (6)``, with
   ``K = 1/(Ts·v_limit) = 1000`` (``obs_scaling="intended"``) or the coded 2.5 (``"as_coded"``); the heightmap env adds
   sin/cos of the three ZYX Euler angles of the TCP (17).
 * ``obs="extended"`` (default; ours) — the *signed* deviation ``p − p_s`` across the path and vertically (/1 cm),

@@ -18,7 +18,7 @@ cross a position limit is clamped to it (and terminates, below). The tag's corne
   (scaled uniformly into [−1, 1] when larger, so each keeps its direction). Policies must not read it
   (:class:`visuomotor.rl.policies.ObservationOnlyExtractor`); AORLD algorithms use it for the action bounds.
 
-**Reward** (eqs. 3.5–3.8, errata A10). The thesis prints ``r = −w_f r₁ − w_q r₂ − w_m r₃`` with ``r₁, r₂`` already
+**Reward** (eqs. 3.5–3.8, deviation A10). The thesis prints ``r = −w_f r₁ − w_q r₂ − w_m r₃`` with ``r₁, r₂`` already
 negative, which would reward image error and penalize manipulability. The intent is implemented:
 
 .. math::

@@ -16,8 +16,8 @@ step's ``info`` (HER with ``copy_info_dict=True``), so :meth:`compute_reward` re
 exactly and works vectorized for relabelled goals.
 
 **Stale bounds.** After relabelling a transition with a goal achieved later in the episode, the stored expert
-actions still belong to the *original* goal (the experts servo to the desired features; errata-style gap in
-Algorithms 2–3, rl.md §2.6). They cannot be recomputed from the buffer (the episode's believed intrinsics are
+actions still belong to the *original* goal (the experts servo to the desired features; the thesis' Algorithms 2–3 leave
+this gap open). They cannot be recomputed from the buffer (the episode's believed intrinsics are
 not stored), so :class:`visuomotor.rl.her.AORLDHerReplayBuffer` marks relabelled samples' expert sets as
 unknown (NaN) and :class:`~visuomotor.rl.aorld.AORLDTD3` applies no clip and no penalty to them: bounds act
 only where they are valid.

@@ -4,8 +4,8 @@ r"""Demonstration-bounded workspace for the contact envs (thesis §4.5): the com
 Gymnasium wrappers). Each step it predicts the TCP target of the action, ``p⁺ = p + a·v_limit·Ts``; if ``p⁺`` lies
 outside the workspace (:mod:`visuomotor.contact.workspace`: convex hull or MATLAB-style ``boundary``) it is
 replaced by its Euclidean projection onto the region and the action by the one that reaches it
-(``a' = (proj(p⁺) − p)/(v_limit·Ts)``, clipped to [−1, 1]) — the "project the commanded TCP target" enforcement
-of algorithms.md §2.6. When the tool is already outside (an elastic deflection, or a start outside the
+(``a' = (proj(p⁺) − p)/(v_limit·Ts)``, clipped to [−1, 1]) — the bound is enforced on the commanded TCP target,
+not by penalising the agent afterwards. When the tool is already outside (an elastic deflection, or a start outside the
 demonstrations) the projection pulls it back at up to one full action per step. ``info["bounded"]`` flags the
 steps that were changed and ``info["executed_action"]`` holds what was executed. To the agent the bound is part
 of the environment's dynamics (like a safety layer), so its replay buffer keeps the action it chose — a

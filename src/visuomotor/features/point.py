@@ -6,7 +6,7 @@ For a point at normalized ``(x, y)`` with depth ``Z`` (Chaumette & Hutchinson 20
     L = \begin{bmatrix} -1/Z & 0 & x/Z & xy & -(1+x^2) & y \\
                         0 & -1/Z & y/Z & 1+y^2 & -xy & -x \end{bmatrix}
 
-Thesis eq. 2.1 prints the negative of this matrix (errata A1); with ``e = s − s*`` and ``v = −λL⁺e`` its sign
+Thesis eq. 2.1 prints the negative of this matrix (deviation A1); with ``e = s − s*`` and ``v = −λL⁺e`` its sign
 would drive the camera away from the goal, so the standard sign is used. The pixel form is
 ``diag(px, py) L``.
 """

@@ -6,7 +6,7 @@ For ``θu`` of ``c*Rc`` (rotation from the desired to the current camera frame),
     L = [\,0_3 \;\; L_ω\,],\quad
     L_ω = I + \frac{θ}{2}[u]_× + \Big(1 - \frac{\operatorname{sinc} θ}{\operatorname{sinc}^2(θ/2)}\Big)[u]_×^2
 
-Thesis eq. 2.5 prints ``−θ/2`` (errata A2); the ``+`` sign is the one that matches finite differences for this
+Thesis eq. 2.5 prints ``−θ/2`` (deviation A2); the ``+`` sign is the one that matches finite differences for this
 convention (see ``tests/test_features.py``). For ``θu`` of ``cRc*``: ``L = [0₃  −I + (θ/2)[u]× − (…)[u]×²]``.
 """
 

@@ -1,4 +1,4 @@
-r"""Damped least-squares (DLS) inverses of a task Jacobian ``J`` (m × n), thesis eq. 2.23 and errata A5.
+r"""Damped least-squares (DLS) inverses of a task Jacobian ``J`` (m × n), thesis eq. 2.23 and deviation A5.
 
 With the SVD ``J = U Σ Vᵀ`` every form below is ``J^† = V diag(σᵢ/(σᵢ² + μ)) Uᵀ`` for a damping ``μ``:
 
@@ -9,7 +9,7 @@ With the SVD ``J = U Σ Vᵀ`` every form below is ``J^† = V diag(σᵢ/(σᵢ
 * ``"variable"`` (Nakamura & Hanafusa 1986; Chiaverini 1997): ``μ = λ_max²(1 − (σ_min/ε)²)`` when
   ``σ_min < ε``, else 0 — no damping away from singularities;
 * ``"none"``: the SVD pseudo-inverse (``σᵢ < 1e-6·σ_max`` dropped). This is what the author's code does in
-  effect: its damping is an ``int`` initialised to 0.02 (errata A5).
+  effect: its damping is an ``int`` initialised to 0.02 (deviation A5).
 """
 
 from __future__ import annotations

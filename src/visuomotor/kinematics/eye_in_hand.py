@@ -1,4 +1,4 @@
-r"""Eye-in-hand camera twist → joint velocities (thesis §2.3.2, eqs. 2.21–2.26, errata A5/A6).
+r"""Eye-in-hand camera twist → joint velocities (thesis §2.3.2, eqs. 2.21–2.26, deviation A5/A6).
 
 .. math::
     \dot q = J_e^{†λ}\,{}^eV_c\,v_c + P\,k_0 \Big(\frac{∂w}{∂q}\Big)^{\!\top},\qquad

@@ -1,4 +1,4 @@
-r"""Null-space projectors for a secondary task and their leakage into the primary task (errata A6).
+r"""Null-space projectors for a secondary task and their leakage into the primary task (deviation A6).
 
 Thesis eq. 2.24 writes ``q̇ = J^{†λ} ξ v + (I − J^{†λ}J) q̇₀``. With damping, ``I − J^{†λ}J`` is not a projector
 onto the null space of ``J``: ``J(I − J^{†λ}J) q̇₀ ≠ 0``, so the secondary task moves the camera. The exact

@@ -2,7 +2,7 @@ r"""Training data for the learned HDVS law (thesis §2.3.3): feature errors → 
 
 The thesis gathered 76,000 feature-error sets by moving a camera by hand so that the four tag corners covered
 the 640×480 image, computed the HDVS velocities of eqs. 2.17 + 2.20 with an accurate calibration, added
-zero-mean Gaussian noise (σ = 1, unit unstated: we use pixels, errata A18) to the inputs and split 70/30.
+zero-mean Gaussian noise (σ = 1, unit unstated: we use pixels, deviation A18) to the inputs and split 70/30.
 
 Here the camera poses are sampled instead: the tag centre is placed uniformly over the image (with a margin so
 that every corner stays visible), the depth uniformly in ``depth_range``, the roll about the optical axis in

@@ -1,6 +1,6 @@
 r"""LoLiMoT — Local Linear Model Tree (Nelles), a neuro-fuzzy regressor (thesis §2.3.3, eqs. 2.27–2.30).
 
-Model (thesis eqs. 2.27–2.29 with the denominator typo of errata A18 corrected):
+Model (thesis eqs. 2.27–2.29 with the denominator typo of deviation A18 corrected):
 
 .. math::
     \hat y(x) = \sum_{i=1}^{M} Φ_i(z)\,(w_{i0} + w_i^\top x),\qquad

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from visuomotor.perception.tracker import BoxModel
+from visuomotor.vision.model_tracker import BoxModel
 from visuomotor.spatial import inverse, quaternion_wxyz
 
 os.environ.setdefault("MUJOCO_GL", "egl")

@@ -5,8 +5,8 @@ camera orbit, the object's own motion on the table (a slide and a turn), image n
 and the error of the orientation prior the initialisation starts from. The run:
 
 * **initialises without clicks** on the first frame, and **re-initialises** on every frame after a loss of track:
-  a detection box, a coarse pose from the box and the model (:func:`~visuomotor.perception.tracker.coarse_pose_from_box`,
-  with the prior orientation off by ``init.rotation_deg``), then :func:`~visuomotor.perception.tracker.refine`.
+  a detection box, a coarse pose from the box and the model (:func:`~visuomotor.vision.model_tracker.coarse_pose_from_box`,
+  with the prior orientation off by ``init.rotation_deg``), then :func:`~visuomotor.vision.model_tracker.refine`.
   The detection is the object's projected box with Gaussian corner noise (``detector_noise_px``) when the object
   is in view and not occluded — a stand-in for the trained detector, which knows the pack's parts in the cell,
   not this test object;
@@ -29,7 +29,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from visuomotor.perception.sequences import ObjectScene, module_model, orbit, pose_error
-from visuomotor.perception.tracker import BoxModel, EdgeTracker, TrackerConfig, init_from_box
+from visuomotor.vision.model_tracker import BoxModel, EdgeTracker, TrackerConfig, init_from_box
 
 
 class InitSpec(BaseModel):
@@ -196,13 +196,13 @@ def _overlay(img: np.ndarray, model: BoxModel, K: np.ndarray, cMo: np.ndarray | 
     if cMo is None:
         cv2.putText(out, "lost", (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 1.0, (255, 0, 0), 2)
         return out
-    from visuomotor.perception.tracker import _EDGES
+    from visuomotor.vision.model_tracker import BOX_EDGES
 
     for k in range(len(model.c)):
         C = model.corners(k)
         P = C @ cMo[:3, :3].T + cMo[:3, 3]
         uv = P[:, :2] / P[:, 2:3] * np.array([K[0, 0], K[1, 1]]) + K[:2, 2]
-        for a, b in _EDGES:
+        for a, b in BOX_EDGES:
             cv2.line(out, tuple(int(v) for v in uv[a]), tuple(int(v) for v in uv[b]), (0, 255, 0), 1)
     return out
 

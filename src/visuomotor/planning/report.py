@@ -42,8 +42,8 @@ from visuomotor.reporting import (
     fmt,
     render_html,
     render_markdown,
+    save_png,
 )
-from visuomotor.reporting import save_png as _save_png
 from visuomotor.io import write_text_atomic
 from visuomotor.planning.allocation import OPERATOR
 from visuomotor.planning.plan import Plan, StepInfo, Task
@@ -182,7 +182,7 @@ def _figure(out: Path, name: str, size: tuple[float, float], draw: Callable[[Fig
     try:
         if draw(fig) is False:
             return []
-        rel = _save_png(fig, out / "figures" / name)
+        rel = save_png(fig, out / "figures" / name)
     except Exception as exc:  # noqa: BLE001 - a broken figure must not cost the report
         warnings.warn(f"disassembly report: figure {name} failed: {exc!r}", stacklevel=2)
         return [Para(f"Figure `{name}` could not be drawn: {exc!r}", "warn")]

@@ -20,7 +20,7 @@ variant     executed action (buffer stores it)   target action a′(s′)       
 ``filter``  clip(π(s)+ε, B(s)) (case-1 DDPG)     clip(π′(s′)+ε̃, B(s′))          −Q₁ (standard)
 =========== ==================================== ============================== =================================
 
-Notes on the deviations from the printed algorithms (errata A7–A9):
+Notes on the deviations from the printed algorithms (deviation A7–A9):
 
 * HL and CL clip to the *same* box — eq. 3.12's min/max over hull vertices equals the min/max over all expert
   actions — so they differ only by their "modified loss", which the thesis does not define. Here: CL penalizes

@@ -1,11 +1,11 @@
-r"""Geometry of expert-action bounds for AORLD (thesis §3.2.2, errata A7–A9).
+r"""Geometry of expert-action bounds for AORLD (thesis §3.2.2, deviation A7–A9).
 
 The experts propose ``K`` actions ``p_1 … p_K ∈ ℝⁿ`` per state (rows of ``P``, shape ``(…, K, n)``). Two regions:
 
 * the **box** (hypercube, eqs. 3.13–3.14) ``lo = minₖ p_k``, ``hi = maxₖ p_k`` per dimension. Eq. 3.12 (min/max over
-  the hull's vertices) gives exactly the same box (errata A7), so HL and CL clip to the same bounds;
+  the hull's vertices) gives exactly the same box (deviation A7), so HL and CL clip to the same bounds;
 * the **convex hull** ``conv{p_k}`` in V-form. Three 7-D points span at most a triangle, for which Qhull
-  raises (errata A8); the weight form below needs no facets and works for any ``K`` and any degeneracy.
+  raises (deviation A8); the weight form below needs no facets and works for any ``K`` and any degeneracy.
 
 Exact Euclidean projection (a strictly convex QP):
 
@@ -20,7 +20,7 @@ subsets the regularized, minimum-norm affine weights are used; Carathéodory gua
 reaches the same point with non-negative weights). ``K ≤ 8`` is supported.
 
 By Danskin's theorem ``∇_a ½‖a − proj(a)‖² = a − proj(a)``, so ``‖a − proj(a).detach()‖²`` is a correct actor
-penalty. :func:`legacy_alg7` reproduces the thesis' Algorithm 7, which is *not* a projection (errata A9).
+penalty. :func:`legacy_alg7` reproduces the thesis' Algorithm 7, which is *not* a projection (deviation A9).
 """
 
 from __future__ import annotations
@@ -141,12 +141,12 @@ def sample_in_box(lo: ArrayLike, hi: ArrayLike, rng: np.random.Generator) -> Flo
 
 
 def legacy_alg7(a: ArrayLike, P: ArrayLike) -> FloatArray:
-    """Thesis Algorithm 7, bug for bug (errata A9) — for reproduction only, it is not a projection.
+    """Thesis Algorithm 7, bug for bug (deviation A9) — for reproduction only, it is not a projection.
 
     If ``a`` is inside the hull it is returned. Otherwise ``a_t`` is reset to zero inside the facet loop, so the
     result is the projection of ``a`` onto the infinite line through the first two vertices of the *last* facet
     (eq. 3.15). Facets are those of the hull in the experts' affine subspace (Qhull cannot build the 7-D hull of
-    3 points, errata A8): for ``K = 3`` the triangle's edges, the last being ``(p_3, p_1)``; for two points the
+    3 points, deviation A8): for ``K = 3`` the triangle's edges, the last being ``(p_3, p_1)``; for two points the
     segment itself.
     """
     a = np.asarray(a, dtype=float)

@@ -42,7 +42,7 @@ TASK_ENV_IDS = {"vs": "visuomotor/VisualServo-v0", "contact": "visuomotor/Contac
                 "contact_heightmap": "visuomotor/ContactPathHeightmap-v0"}
 
 #: hyper-parameter presets. ``thesis`` = Tables 3.1/3.3 (+ the 400-300 networks and batch 512 of the author's
-#: MATLAB template, rl.md §1.1); ``fast`` = the budget used for the ≤ 1 h-per-run benchmark on 2 CPU cores.
+#: MATLAB RL-toolbox template); ``fast`` = the budget used for the ≤ 1 h-per-run benchmark on 2 CPU cores.
 PRESETS: dict[str, dict[str, Any]] = {
     "thesis": {"net_arch": [400, 300], "learning_rate": 5e-4, "batch_size": 512, "gamma": 0.95, "tau": 1e-3,
                "buffer_size": 1_000_000, "learning_starts": 1000, "train_freq": 1, "gradient_steps": 1,

@@ -26,7 +26,7 @@ Two models for the KUKA LBR iiwa 14 R820 (:func:`~visuomotor.robots.models.iiwa1
   joint about the same axis, in the same direction — checked in ``tests/test_robot_dynamics.py``). A tool
   (default 0.5 kg point mass at the TCP) is lumped into link 7.
 * :func:`fzi_inertia` — the "conditioned" model of the FZI ``cartesian_controllers`` forward-dynamics solver
-  (algorithms.md §3.2): each moving link 0.1 kg at its joint-frame origin with rotational inertia 1e-6 kg·m²,
+  (as that package documents it): each moving link 0.1 kg at its joint-frame origin with rotational inertia 1e-6 kg·m²,
   the last link 1 kg and 1 kg·m² at its origin (for ``iiwa14_r820`` frame 7's origin is the TCP).
 
 Resulting iiwa 14 data in this chain's MDH frames (``tool_length`` = ℓ, CoM in m; inertia axes = MDH axes):

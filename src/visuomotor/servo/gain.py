@@ -1,4 +1,4 @@
-r"""Control gains: constant and adaptive (ViSP ``vpAdaptiveGain``; thesis eq. 2.18 with errata A3).
+r"""Control gains: constant and adaptive (ViSP ``vpAdaptiveGain``; thesis eq. 2.18 with deviation A3).
 
 Adaptive gain:  :math:`λ(x) = (λ_0 - λ_∞)\,e^{-λ'_0 x/(λ_0 - λ_∞)} + λ_∞`
 

@@ -1,4 +1,4 @@
-r"""Hybrid decoupled visual servoing (HDVS), thesis §2.3.1, eqs. 2.13–2.20 in ViSP convention (errata A1, A2, A4).
+r"""Hybrid decoupled visual servoing (HDVS), thesis §2.3.1, eqs. 2.13–2.20 in ViSP convention (deviation A1, A2, A4).
 
 The camera twist is split into ``v_xy = (v_x, v_y)`` and ``v_r = (v_z, ω_x, ω_y, ω_z)``. The image points
 constrain ``v_xy`` and the 3-D pose error constrains ``v_r``:
@@ -28,7 +28,7 @@ half never depends on ``v_xy``: ``v_z = −k r₃ᵀ c*t_c``, ``ω = −k θu``,
 motion that ``v_r`` causes. The joint solve and the alternation therefore agree after one pass; the 6×6
 system is kept because it stays correct for other pose features or a weighted/damped ``L_Pr``.
 
-``variant="as_coded"`` reproduces the author's published nodes (errata A19): two independent full tasks, IBVS
+``variant="as_coded"`` reproduces the author's published nodes (deviation A19): two independent full tasks, IBVS
 ``L⁺e`` and PBVS ``L_P⁻¹e_p``, from which (v_x, v_y, ω_x, ω_y) are taken from IBVS and (v_z, ω_z) from PBVS;
 ``variant="as_coded_dhvs"`` takes (v_x, v_y) from IBVS and (v_z, ω_x, ω_y, ω_z) from PBVS.
 """

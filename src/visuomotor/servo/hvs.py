@@ -1,7 +1,7 @@
 r"""Classical 2.5-D hybrid visual servoing (Malis, Chaumette & Boudet 1999), thesis eqs. 2.6–2.11.
 
 Features of one reference point (the target centre) plus the rotation:
-``e = (x − x*, y − y*, log(Z/Z*), θu(c*Rc))``. In ViSP sign convention (errata A1)
+``e = (x − x*, y − y*, log(Z/Z*), θu(c*Rc))``. In ViSP sign convention (deviation A1)
 
 .. math::
     L = \begin{bmatrix} L_v & L_{vω} \\ 0 & L_ω \end{bmatrix},\quad

@@ -1,4 +1,4 @@
-r"""Position-based visual servoing (PBVS), thesis eqs. 2.3–2.5 with the θu sign of errata A2.
+r"""Position-based visual servoing (PBVS), thesis eqs. 2.3–2.5 with the θu sign of deviation A2.
 
 Features ``s = (c*t_c, θu(c*Rc))`` from the estimated pose, desired value 0, so ``e_p = s``:
 

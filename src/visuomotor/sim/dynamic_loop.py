@@ -34,7 +34,7 @@ and the same visual controller drives it through a joint-impedance controller. C
 The reference starts at ``q0`` and integrates only the commands (it is not reset to the measured ``q``), so a
 steady tracking lag is corrected by the visual loop rather than hidden. The marker arm of the rendered scene is
 posed kinematically (its dynamics do not matter). Results are a :class:`DynamicRunResult` (a
-:class:`~visuomotor.sim.loop.RunResult`, same ``run.json`` schema) whose summary adds ``backend``,
+:class:`~visuomotor.sim.result.RunResult`, same ``run.json`` schema) whose summary adds ``backend``,
 ``latency_frames``, ``physics_dt`` (the step used), ``detection``, the limit-monitor counts and the real-time
 factor ``sim time / wall time`` of the whole run (rendering and detection included).
 """
@@ -50,7 +50,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor.robots.serial import SerialChain, manipulability_from_jacobian
-from visuomotor.sim.loop import _ZERO_TWIST, MIN_DEPTH, RunResult, Simulation, _overlay, _write_gif
+from visuomotor.sim.loop import _ZERO_TWIST, MIN_DEPTH, Simulation, _overlay, _write_gif
+from visuomotor.sim.metrics import summarize
+from visuomotor.sim.result import RunResult
 from visuomotor.sim.scenario import DynamicsConfig, Scenario, ScenarioError
 from visuomotor.spatial import inverse
 
@@ -273,8 +275,6 @@ class DynamicSimulation(Simulation):
             true_pixels=rec_px_true[sl], goal_cdMo=st.cdMo_goal, evaluated=evaluated,
             q_ref=rec_qref[sl], qd_measured=rec_qd_meas[sl], tau=rec_tau[sl],
         )
-        from visuomotor.sim.metrics import summarize
-
         result.summary = summarize(
             result, self, status=status, iterations=last, lost_steps=lost_total,
             joint_limit_violations=jl_violations, clamped_steps=clamped_steps,

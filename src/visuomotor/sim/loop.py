@@ -23,7 +23,7 @@ the *model* (``"model"``: ``s*`` is the believed model projected at ``c*Mo``, th
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +36,11 @@ from visuomotor.kinematics.eye_in_hand import EyeInHandController
 from visuomotor.servo import AdaptiveGain, ConstantGain, FeaturesUnavailable, Measurement, Servo, make_law
 from visuomotor.robots.serial import manipulability_from_jacobian
 from visuomotor.servo.guard import RZ_PI, choose_goal
+from visuomotor.sim.metrics import summarize
+from visuomotor.sim.result import RunResult
 from visuomotor.sim.scenario import CameraConfig, Scenario
 from visuomotor.sim.target import SecondArmTarget, TargetMotion, TrajectoryTarget
-from visuomotor.spatial import exp_map, inverse, pose_from_vector, pose_to_vector
+from visuomotor.spatial import exp_map, inverse, pose_from_vector
 from visuomotor.vision import PoseEstimationError, estimate_pose
 
 FloatArray = NDArray[np.float64]
@@ -55,54 +57,6 @@ def camera_from_config(c: CameraConfig) -> PinholeCamera:
         px=c.px, py=c.py, u0=c.u0, v0=c.v0, width=c.width, height=c.height,
         distortion=Distortion(model=d.model, kud=d.kud, kdu=d.kdu, k1=d.k1, k2=d.k2, p1=d.p1, p2=d.p2, k3=d.k3),
     )
-
-
-@dataclass
-class RunResult:
-    """Per-iteration records (arrays of length ``iterations + 1``) and the run summary."""
-
-    scenario: Scenario
-    summary: dict[str, Any]
-    error: FloatArray  # (T, 2N) controller-visible feature error s − s*
-    error_sq: FloatArray  # (T,) Σ e²
-    twist: FloatArray  # (T, 6) commanded camera twist (0 on the last record, where no command is computed)
-    wMc: FloatArray  # (T, 4, 4) true camera pose
-    cMo: FloatArray  # (T, 4, 4) true target pose in the camera frame
-    pixels: FloatArray  # (T, N, 2) measured pixels (with noise)
-    desired_pixels: FloatArray  # (N, 2) teach-image pixels (true camera at c*Mo)
-    visible: NDArray[np.bool_]  # (T,)
-    q: FloatArray | None = None  # (T, n) joints
-    qd: FloatArray | None = None  # (T, n)
-    manipulability: FloatArray | None = None  # (T,)
-    leakage: FloatArray | None = None  # (T,)
-    step_time_us: FloatArray = field(default_factory=lambda: np.zeros(0))  # (T,) NaN where no command
-    true_pixels: FloatArray | None = None  # (T, N, 2) noise-free pixels of the true camera
-    goal_cdMo: FloatArray | None = None  # the true goal used (the π-twin when the guard flipped it)
-    evaluated: NDArray[np.bool_] | None = None  # (T,) records whose measurement was taken
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dictionary (the ``run.json`` schema)."""
-        out: dict[str, Any] = {
-            "scenario": self.scenario.model_dump(mode="json"),
-            "summary": self.summary,
-            "iterations": {
-                "error": self.error,
-                "error_sq": self.error_sq,
-                "twist": self.twist,
-                "camera_pose_wMc": np.array([pose_to_vector(T) for T in self.wMc]),
-                "target_pose_cMo": np.array([pose_to_vector(T) for T in self.cMo]),
-                "pixels": self.pixels,
-                "visible": self.visible,
-                "step_time_us": self.step_time_us,
-            },
-            "desired_pixels": self.desired_pixels,
-        }
-        if self.q is not None:
-            out["iterations"].update(
-                {"joints": self.q, "joint_velocities": self.qd, "manipulability": self.manipulability,
-                 "null_space_leakage": self.leakage}
-            )
-        return out
 
 
 @dataclass
@@ -242,7 +196,7 @@ class Simulation:
         self.renderer = make_renderer(self.scene)
         self._tracker = None
         if tracked:
-            from visuomotor.perception.tracker import BoxModel, EdgeTracker, TrackerConfig
+            from visuomotor.vision.model_tracker import BoxModel, EdgeTracker, TrackerConfig
 
             L, W, D = self.sc.render.object_size_m
             model = BoxModel(np.array([[0.0, 0.0, D / 2]]), np.eye(3)[None], np.array([[L, W, D]]))
@@ -272,7 +226,7 @@ class Simulation:
         track is lost. (Re-)initialisation without clicks: a detection box — the face's true projected box with
         2 px of corner noise, a stand-in for a detector — and an orientation prior off by ``init_rotation_deg``,
         then the tracker's coarse-to-fine refinement."""
-        from visuomotor.perception.tracker import init_from_box
+        from visuomotor.vision.model_tracker import init_from_box
 
         tr, rng = self._tracker, self._track_rng
         assert tr is not None
@@ -490,8 +444,6 @@ class Simulation:
             }
             if video:
                 _write_gif(sc.render.video, video)  # type: ignore[arg-type]
-        from visuomotor.sim.metrics import summarize
-
         result.summary = summarize(
             result, self, status=status, iterations=last, lost_steps=lost_total,
             joint_limit_violations=jl_violations, clamped_steps=clamped_steps,

@@ -1,4 +1,5 @@
-r"""Run metrics (thesis Tables 2.1–2.3 and the metric protocol of ``visual_servoing.md`` §5).
+r"""Run metrics (thesis Tables 2.1–2.3 and the metric definitions below, ours where the thesis
+gives none).
 
 * ``rmse_image``: RMS over iterations and components of the controller-visible error ``s − s*`` (normalized
   coordinates); ``rmse_image_px`` / ``final_pixel_error``: RMS over components of the noise-free true pixel
@@ -16,13 +17,22 @@ r"""Run metrics (thesis Tables 2.1–2.3 and the metric protocol of ``visual_ser
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
+from visuomotor.sim.result import RunResult
+from visuomotor.sim.scenario import Scenario
+from visuomotor.sim.target import TargetMotion
 
-if TYPE_CHECKING:
-    from visuomotor.sim.loop import RunResult, Simulation
+
+class RunSetup(Protocol):
+    """What :func:`summarize` reads from the simulation that produced a run (a :class:`~visuomotor.sim.loop.Simulation`)."""
+
+    sc: Scenario
+    cdMo: np.ndarray  # (4, 4) desired target pose in the camera frame
+    points: np.ndarray  # (N, 3) model points in the target frame
+    target: TargetMotion
 
 
 def _rms(x: np.ndarray) -> float:
@@ -30,7 +40,7 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
 
 
-def summarize(result: "RunResult", sim: "Simulation", **extra: Any) -> dict[str, Any]:
+def summarize(result: RunResult, sim: RunSetup, **extra: Any) -> dict[str, Any]:
     """Summary dictionary of a finished run (``run.json["summary"]`` and one bench record)."""
     sc = sim.sc
     n = result.wMc.shape[0]

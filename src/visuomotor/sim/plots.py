@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from visuomotor.sim.loop import RunResult  # noqa: E402
+from visuomotor.sim.result import RunResult  # noqa: E402
 
 
 def plot_run(result: RunResult, out_dir: str | Path, stem: str = "run") -> list[Path]:

@@ -3,7 +3,7 @@ r"""Validated scenario files for :mod:`visuomotor.sim` (YAML or JSON → :class:
 Poses are ViSP 6-vectors ``(tx, ty, tz, θux, θuy, θuz)`` in metres/radians (θu rotation vector). Unknown keys
 and out-of-range values raise :class:`ScenarioError` naming the field and the accepted range.
 
-Presets (errata, Part C) fill defaults *under* the keys a file gives:
+Presets (see the deviations page of the documentation) fill defaults *under* the keys a file gives:
 
 * ``thesis`` — gains (4, 0.4, 30) on ``‖e‖₂``, DLS λ = 0.1 (absolute, squared), manipulability null-space task
   with the exact projector, 25 ms loop, no continuous start;

@@ -46,7 +46,7 @@ from visuomotor.spatial import exp_map, inverse
 FloatArray = NDArray[np.float64]
 
 # the 12 edges of a box as pairs of corner indices (corners ordered by the signs of x, y, z: bit 0 → x, …)
-_EDGES = [(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7)]
+BOX_EDGES = [(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7)]
 # the two faces (axis, sign) each edge lies on
 _FACES = [((a, sa), (b, sb)) for a, sa, b, sb in
           [(1, -1, 2, -1), (1, 1, 2, -1), (1, -1, 2, 1), (1, 1, 2, 1), (0, -1, 2, -1), (0, 1, 2, -1),
@@ -184,7 +184,7 @@ class EdgeTracker:
             for e, ((fa, sa), (fb, sb)) in enumerate(_FACES):
                 if not (faces[(k, fa, sa)] or faces[(k, fb, sb)]):
                     continue
-                A, B = C[_EDGES[e][0]], C[_EDGES[e][1]]
+                A, B = C[BOX_EDGES[e][0]], C[BOX_EDGES[e][1]]
                 a_c, b_c = cMo[:3, :3] @ A + cMo[:3, 3], cMo[:3, :3] @ B + cMo[:3, 3]
                 if a_c[2] <= 0.01 or b_c[2] <= 0.01:
                     continue
