@@ -6,9 +6,37 @@ module-level function and its arguments (picklable), so the three backends give 
 
 from __future__ import annotations
 
+import os
+import threading
+import time
 from typing import Any, Callable, Literal
 
 Backend = Literal["sequential", "processes", "ray"]
+
+
+def die_with_parent(parent_pid: int | None = None, poll_s: float = 0.5) -> None:
+    """Make this (worker) process exit when the process that started it dies.
+
+    A pool's workers are separate processes: when the parent is killed outright (``SIGKILL``, an out-of-memory kill,
+    a closed terminal) nothing tells them, and a worker would finish its job — a training run, a benchmark trial —
+    and keep writing into the run folder that a resumed command is writing too. A daemon thread checks every
+    ``poll_s`` seconds that this process's parent is still ``parent_pid`` and ends the process (``os._exit(1)``)
+    once it is not (the orphan was re-parented). Give the parent's pid (``initargs=(os.getpid(),)``): a worker
+    that is still starting when the parent dies would otherwise take its new parent for the real one. Use it as
+    the pool's initializer (or call it from one)."""
+    if not poll_s > 0:
+        raise ValueError(f"poll_s must be > 0 s, got {poll_s}")
+    parent = os.getppid() if parent_pid is None else int(parent_pid)
+    if os.getppid() != parent:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
 def execute_jobs(fn: Any, jobs: dict[str, tuple[Any, ...]], backend: Backend = "sequential", workers: int = 2,
@@ -17,7 +45,7 @@ def execute_jobs(fn: Any, jobs: dict[str, tuple[Any, ...]], backend: Backend = "
     """``{name: fn(*args)}`` for ``jobs = {name: args}`` on the ``sequential``, ``processes`` (spawned pool of
     ``workers``) or ``ray`` backend (local Ray with ``workers`` CPUs, or the cluster at ``ray_address``; one CPU per
     task). ``fn`` must be importable (a module-level function). ``on_result(name, result)`` is called in this process as
-    each job ends (in completion order)."""
+    each job ends (in completion order). Pool workers end when this process dies (:func:`die_with_parent`)."""
     from tqdm import tqdm
 
     results: dict[str, Any] = {}
@@ -36,7 +64,8 @@ def execute_jobs(fn: Any, jobs: dict[str, tuple[Any, ...]], backend: Backend = "
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                 initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
             futs = {pool.submit(fn, *args): name for name, args in jobs.items()}
             for f in as_completed(futs):
                 results[futs[f]] = f.result()

@@ -145,7 +145,11 @@ def _train_all(cfg: ContactBenchConfig, out: Path, log: Callable[[str], None]) -
     else:
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=cfg.jobs, mp_context=mp.get_context("spawn")) as pool:
+        import os
+        from visuomotor.jobs import die_with_parent
+
+        with ProcessPoolExecutor(max_workers=cfg.jobs, mp_context=mp.get_context("spawn"),
+                                 initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
             for name, summary in pool.map(_train_job, jobs):
                 results[name] = summary
                 log(f"trained {name}: {summary['episodes']} episodes, {summary['timesteps']} steps")

@@ -150,7 +150,9 @@ def run_servo_bench(
                 results: Iterable[tuple[dict[str, Any], Any]] = map(_run_case, todo)
                 pool = None
             else:
-                pool = get_context("spawn").Pool(n_workers)
+                from visuomotor.jobs import die_with_parent
+
+                pool = get_context("spawn").Pool(n_workers, initializer=die_with_parent, initargs=(os.getpid(),))
                 results = pool.imap_unordered(_run_case, todo, chunksize=4)
             try:
                 for record, trace in results:

@@ -252,7 +252,7 @@ def _tool_xml(arm: ArmSpec) -> tuple[str, str, str, FloatArray, float]:
                  f'<joint name="{a}/spindle" type="hinge" axis="0 0 -1" armature="0.0008" damping="0.002"/>'
                  f'<geom name="{a}/socket_body" type="cylinder" size="{r_sock:.5g} 0.013" pos="0 0 0.013" '
                  f'rgba="0.6 0.6 0.65 1" contype="0" conaffinity="0" mass="{0.1 * mass:.5g}"/>'
-                 f'<geom name="{a}/socket_face" type="box" size="{r_sock:.5g} {r_sock:.5g} 0.002" pos="0 0 0.028" '
+                 f'<geom name="{a}/socket_face" type="cylinder" size="{r_sock:.5g} 0.002" pos="0 0 0.028" '
                  f'rgba="0.4 0.4 0.45 0" {_c("tool")} mass="0.01" friction="0.6" solref="0.035 1"/>'
                  f'<geom name="{a}/socket_seat" type="box" size="{0.5 * spec.socket_range_m[0]:.5g} '
                  f'{0.5 * spec.socket_range_m[0]:.5g} 0.001" pos="0 0 0.025" rgba="0.3 0.3 0.3 0" {_c("seat")} '

@@ -287,7 +287,11 @@ class LolimotRegressor:
             from concurrent.futures import ProcessPoolExecutor
             from multiprocessing import get_context
 
-            with ProcessPoolExecutor(min(self.n_jobs, len(jobs)), mp_context=get_context("spawn")) as pool:
+            import os
+            from visuomotor.jobs import die_with_parent
+
+            with ProcessPoolExecutor(min(self.n_jobs, len(jobs)), mp_context=get_context("spawn"),
+                                     initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
                 futures = [pool.submit(self._grow, *job, None) for job in jobs]
                 for fut, (g, _) in zip(futures, enumerate(groups)):
                     self.trees_.append(fut.result())

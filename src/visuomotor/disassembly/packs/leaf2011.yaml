@@ -116,6 +116,10 @@ components:
       - {size_m: [0.075, 1.338, 0.005], pos_m: [-0.8228, 0, 0.0475]}
       - {size_m: [1.5705, 0.075, 0.005], pos_m: [0, 0.6315, 0.0475]}
       - {size_m: [1.5705, 0.075, 0.005], pos_m: [0, -0.6315, 0.0475]}
+      # the two terminal posts the front-stack connecting bus bar rests on (its nuts' studs stand on them): without
+      # them the unbolted bar falls to the floor of the case
+      - {size_m: [0.025, 0.025, 0.235], pos_m: [0.085, 0.115, 0.1225]}
+      - {size_m: [0.025, 0.025, 0.235], pos_m: [0.085, -0.115, 0.1225]}
   - id: upper_case
     type: upper_case
     name: battery pack upper case

@@ -26,10 +26,12 @@ arms:
     base: {pos_m: [0.85, 0.15, 0.3], rpy_deg: [0, 0, 180]}
     tool: schunk_gripper
     camera: {pos_m: [0.06, 0.0, -0.09], look_at_m: [0.0, 0.0, 0.06], up_m: [1, 0, 0]}
-    q_home: [0.0, 0.157, 0.0, -1.132, 0.0, 1.852, 0.0]
+    q_home: [2.6, 0.157, 0.0, -1.132, 0.0, 1.852, 0.0]   # parked turned away from the pack (towards +x, -y): at
+    # joint 1 = 0 its upper arm hovered over the pack, where the wrench arm works, and over its way to the bins
 bins:
   - {id: fasteners, category: recycle, pose: {pos_m: [1.15, 0.65, 0.0]}, size_m: [0.35, 0.35, 0.3]}
   - {id: waste, category: waste, pose: {pos_m: [-0.25, 1.05, 0.0]}, size_m: [0.35, 0.35, 0.3]}
+  - {id: waste_front, category: waste, pose: {pos_m: [1.4, 0.35, 0.0]}, size_m: [0.3, 0.3, 0.3]}   # within the iiwa's reach
   - {id: reuse, category: reuse, pose: {pos_m: [-0.5, -1.3, 0.0]}, size_m: [0.35, 0.35, 0.3]}
   - {id: second_life, category: second_life, pose: {pos_m: [-0.6, -0.85, 0.0]}, size_m: [0.35, 0.35, 0.3]}
   - {id: recycle_modules, category: recycle, pose: {pos_m: [1.15, -1.05, 0.0]}, size_m: [0.4, 0.35, 0.3]}

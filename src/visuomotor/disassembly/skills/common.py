@@ -6,8 +6,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from visuomotor.disassembly.motion import ik_tcp, move_joints, move_linear, nearest_turn
+from visuomotor.disassembly.clearance import PathChecker, plan_joint_path
+from visuomotor.disassembly.motion import MoveResult, ik_tcp, move_joints, move_linear, nearest_turn
 from visuomotor.disassembly.skills.base import Context, SkillFailure, guard_failure
+from visuomotor.kinematics.ik import solve_ik
 
 #: TCP pointing straight down (tool z = −world z)
 DOWN = np.diag([1.0, -1.0, -1.0])
@@ -20,6 +22,47 @@ def over_pose(p: np.ndarray, height: float, yaw: float = 0.0) -> np.ndarray:
     T[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ DOWN
     T[:3, 3] = np.asarray(p, dtype=float) + np.array([0.0, 0.0, height])
     return T
+
+
+def raised_q(arm: Any, q: np.ndarray, height_m: float, margin: float = 0.05) -> np.ndarray | None:
+    """The configuration near ``q`` whose TCP is ``height_m`` straight above that of ``q`` (same orientation),
+    within the joint limits less ``margin`` of each range; ``None`` if out of reach."""
+    robot = arm.mj.robot
+    wMf = robot.fk(q)
+    wMf[2, 3] += height_m
+    span = robot.q_max - robot.q_min
+    res = solve_ik(robot, wMf, np.asarray(q, dtype=float), damping=0.02, max_iterations=300, tol_position=5e-4,
+                   tol_orientation=5e-3, step=0.7, limit_margin=margin * span)
+    lo, hi = robot.q_min + margin * span, robot.q_max - margin * span
+    if not res.success or np.any(res.q < lo - 1e-9) or np.any(res.q > hi + 1e-9):
+        return None
+    return np.asarray(res.q, dtype=float)
+
+
+def clear_joint_move(ctx: Context, q_goal: np.ndarray, guard: Any = None, speed: float = 0.35) -> MoveResult:
+    """A joint move to ``q_goal`` along a path the cell's kinematic collision check finds clear
+    (:func:`~visuomotor.disassembly.clearance.plan_joint_path`: direct, raised, or via home); the number of detours
+    and of moves with no clear path are counted in the outcome's measurements (``transit_detours``,
+    ``transit_unclear``)."""
+    cell, arm = ctx.cell, ctx.arm
+    # a part in the gripper's fingers (held by friction, no weld) goes with the arm too
+    held = (ctx.target,) if (arm.tool_kind == "gripper" and arm.mj.payload_mass > 0
+                             and ctx.target in cell.info.active_components) else ()
+    plan = plan_joint_path(PathChecker(cell, arm.id, held=held), q_goal, lambda q, h: raised_q(arm, q, h),
+                           q_home=nearest_turn(arm.mj.robot.q_home, arm.mj.q, arm.mj.robot.q_min, arm.mj.robot.q_max))
+    m = ctx.outcome.measurements
+    if plan.clear and plan.candidate != "direct":
+        m["transit_detours"] = int(m.get("transit_detours", 0)) + 1
+        m.setdefault("transit_detour_kinds", []).append(plan.candidate)
+    if not plan.clear:
+        m["transit_unclear"] = int(m.get("transit_unclear", 0)) + 1
+        m["transit_blocked"] = plan.blocked[0] if plan.blocked else ""
+    r = MoveResult(True)
+    for q in plan.waypoints:
+        r = move_joints(cell, arm.id, q, speed=speed, guard=guard)
+        if not r:
+            return r
+    return r
 
 
 def transit(ctx: Context, wMt_goal: np.ndarray, guard: Any, clearance_m: float = 0.25, min_z: float | None = None,
@@ -52,7 +95,7 @@ def transit(ctx: Context, wMt_goal: np.ndarray, guard: Any, clearance_m: float =
     q = ik_tcp(arm, via, ctx.rng)
     if q is None:
         raise SkillFailure("unreachable", "no IK solution for the via pose from here")
-    r = move_joints(cell, arm.id, q, guard=guard)
+    r = clear_joint_move(ctx, q, guard)
     if not r:
         raise guard_failure(r.guard, f"{r.guard} during the transit")
     r = move_linear(cell, arm.id, wMt_goal, speed=speed, ang_speed=0.8, guard=guard)
@@ -94,7 +137,7 @@ def place_in_bin(ctx: Context, category: str, release: Callable[[], Any], mass_k
         q_high = ik_tcp(arm, high, ctx.rng)
         if q_high is None:
             continue
-        r = move_joints(cell, arm.id, q_high, guard=guard)
+        r = clear_joint_move(ctx, q_high, guard)
         if not r:
             raise _transport_failure(r, b.id)
         r = move_linear(cell, arm.id, drop, speed=0.25, ang_speed=0.8, guard=guard)
@@ -131,4 +174,4 @@ def go_home(ctx: Context, guard: Any = None) -> None:
         # the home angles a whole turn nearer where the range allows (a UR joint spans ±2π): never the long way
         span = robot.q_max - robot.q_min
         q_home = nearest_turn(robot.q_home, arm.mj.q, robot.q_min + 0.02 * span, robot.q_max - 0.02 * span)
-        move_joints(cell, arm.id, q_home, guard=guard)
+        clear_joint_move(ctx, q_home, guard)
