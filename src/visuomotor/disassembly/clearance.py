@@ -25,11 +25,14 @@ arms parked (at home), which is the state it checks against.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
+
+from visuomotor.spatial import inverse
 
 FloatArray = NDArray[np.float64]
 
@@ -104,8 +107,9 @@ class PathChecker:
                 continue
             b1, b2 = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])
             for a, b in ((b1, b2), (b2, b1)):
-                if in_arm[a] and not in_arm[b] and self._free_qpos(b) is not None:
-                    self.carried.append((b, int(self._free_qpos(b)), a, _inv(_pose(d, a)) @ _pose(d, b)))
+                adr = None if in_arm[b] or not in_arm[a] else self._free_qpos(b)
+                if adr is not None:
+                    self.carried.append((b, adr, a, inverse(_pose(d, a)) @ _pose(d, b)))
         for name in held:
             flange = int(self.arm.mj.flange_body)
             b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
@@ -113,12 +117,12 @@ class PathChecker:
             if adr is None:
                 raise ValueError(f"held: {name!r} is not a free body of the cell's model")
             if all(b != c[0] for c in self.carried):
-                self.carried.append((b, int(adr), flange, _inv(_pose(d, flange)) @ _pose(d, b)))
+                self.carried.append((b, int(adr), flange, inverse(_pose(d, flange)) @ _pose(d, b)))
         own_bodies = in_arm.copy()
         for b, *_ in self.carried:
             own_bodies[b] = True
         self.own = own_bodies[m.geom_bodyid]
-        self.own_margin = np.where(self.own, clearance_m, 0.0)
+        self.margin = np.maximum(m.geom_margin, np.where(self.own, clearance_m, 0.0))
         # the dynamic model lets the arms' links pass through each other (their collision bits do not meet, which
         # keeps the contact solver cheap); real arms do not: the check lets the arm meet every colliding geom
         every = int(np.bitwise_or.reduce(m.geom_contype))
@@ -137,8 +141,23 @@ class PathChecker:
             return None
         return int(m.jnt_qposadr[j])
 
+    @contextmanager
+    def _widened(self) -> Iterator[None]:
+        """The shared model with the check's margins and collision bits for the arm, restored afterwards (the
+        running simulation does not step meanwhile)."""
+        m = self.model
+        saved = m.geom_margin.copy(), m.geom_conaffinity.copy(), m.body_conaffinity.copy()
+        try:
+            m.geom_margin[:] = self.margin
+            m.geom_conaffinity[:] = self.own_affinity
+            m.body_conaffinity[:] = self.own_body_affinity
+            yield
+        finally:
+            m.geom_margin[:], m.geom_conaffinity[:], m.body_conaffinity[:] = saved
+
     def _pairs(self, q: FloatArray) -> dict[tuple[int, int], float]:
-        """Distances of the (own, other) geom pairs within the clearance with the arm at ``q``."""
+        """Distances of the (own, other) geom pairs within the clearance with the arm at ``q`` (inside
+        :meth:`_widened`)."""
         mujoco = _mj()
         m, d = self.model, self.data
         d.qpos[self.qpos_idx] = q
@@ -151,16 +170,7 @@ class PathChecker:
                 mujoco.mju_mat2Quat(quat, T[:3, :3].reshape(-1))
                 d.qpos[adr + 3:adr + 7] = quat
             mujoco.mj_kinematics(m, d)
-        saved, saved_aff, saved_body = m.geom_margin.copy(), m.geom_conaffinity.copy(), m.body_conaffinity.copy()
-        try:
-            m.geom_margin[:] = np.maximum(saved, self.own_margin)
-            m.geom_conaffinity[:] = self.own_affinity
-            m.body_conaffinity[:] = self.own_body_affinity
-            mujoco.mj_collision(m, d)
-        finally:
-            m.geom_margin[:] = saved
-            m.geom_conaffinity[:] = saved_aff
-            m.body_conaffinity[:] = saved_body
+        mujoco.mj_collision(m, d)
         self.samples += 1
         out: dict[tuple[int, int], float] = {}
         if d.ncon == 0:
@@ -184,19 +194,20 @@ class PathChecker:
             if w.shape != (n_j,) or not np.all(np.isfinite(w)):
                 what = "q_start" if i == 0 else f"waypoints[{i - 1}]"
                 raise ValueError(f"{what} must be {n_j} finite joint angles (rad) of {self.arm.id}, got {w.tolist()}")
-        base = self._pairs(q0)
         path = [q0]
         for w in waypoints:
             w = np.asarray(w, dtype=float)
             n = max(1, int(np.ceil(float(np.max(np.abs(w - path[-1]))) / self.step_rad)))
             path += [path[-1] + (w - path[-1]) * (k / n) for k in range(1, n + 1)]
         total = len(path) - 1
-        for i, q in enumerate(path[1:], start=1):
-            for (g_own, g_other), dist in self._pairs(q).items():
-                d0 = base.get((g_own, g_other))
-                if d0 is not None and dist >= d0 - self.tolerance_m:
-                    continue
-                return Blocked(i, i / total, self._name(g_own), self._name(g_other), dist)
+        with self._widened():
+            base = self._pairs(q0)
+            for i, q in enumerate(path[1:], start=1):
+                for (g_own, g_other), dist in self._pairs(q).items():
+                    d0 = base.get((g_own, g_other))
+                    if d0 is not None and dist >= d0 - self.tolerance_m:
+                        continue
+                    return Blocked(i, i / total, self._name(g_own), self._name(g_other), dist)
         return None
 
     def _name(self, g: int) -> str:
@@ -251,10 +262,3 @@ def _pose(d: Any, b: int) -> FloatArray:
     T[:3, 3] = d.xpos[b]
     return T
 
-
-def _inv(T: FloatArray) -> FloatArray:
-    R, p = T[:3, :3], T[:3, 3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ p
-    return out
