@@ -188,5 +188,19 @@ def test_console_bench_round_trip(tmp_path) -> None:
                  "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "results.json").read_text())
     assert res["inputs"] >= 4 and res["acknowledged"] >= 1 and len(res["fps_per_view"]) == 3
+    assert res["render_workers"] == 2
     assert all(v > 0 for v in res["fps_per_view"].values()) and (tmp_path / "report.md").is_file()
     assert main(["bench", "console", "--duration", "0.1", "--out", str(tmp_path)]) == 2
+
+
+def test_render_workers_share_the_frame_slots(live) -> None:
+    """Two render workers take the frame slots in turn: every view keeps getting new frames, each view's frames
+    are in slot order (a late frame never replaces a newer one), and a bad worker count is refused."""
+    assert live.render_workers == 2 and len(live._render_threads) == 2
+    assert all(th.is_alive() for th in live._render_threads)
+    seq0 = list(live.frame_seq)
+    assert _wait(lambda: all(s > s0 + 2 for s, s0 in zip(live.frame_seq, seq0)))
+    shown = list(live._slot_shown)
+    assert all(k % len(live.views) == v for v, k in enumerate(shown))  # slot k renders view k mod n
+    with pytest.raises(ValueError, match="render_workers must be within 1..8, got 0"):
+        LiveCell(task="unbolt", render_workers=0)

@@ -334,6 +334,7 @@ def test_setup1_has_the_three_tools() -> None:
     (lambda d: d["arms"][2].update(id=d["arms"][0]["id"]), r"arm ids must be unique"),
     (lambda d: d.update(sorting={"reuse_soh": 1.5}), r"sorting\.reuse_soh"),
     (lambda d: d.update(colour="red"), r"colour: Extra inputs are not permitted"),
+    (lambda d: d["arms"][2].update(q_work=[0.0] * 6), r"iiwa_gripper: q_work needs 7 joint angles for a iiwa, got 6"),
 ])
 def test_bad_setup_names_the_field(tmp_path: Path, edit: Any, field: str) -> None:
     data = _setup_raw()

@@ -3,6 +3,8 @@ task end to end with its recording."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -374,3 +376,88 @@ def test_simulated_operator_cuts_along_the_marked_path() -> None:
     bad = run_teleop_task(TeleopTaskConfig(task="cut", mapping="cartesian", seed=1, record=False,
                                            force_preset="as_coded"))
     assert not bad.success and bad.reason == "cut_incomplete", bad.summary()
+
+
+def _arm_at(base_xy: tuple[float, float]) -> Any:
+    from types import SimpleNamespace
+
+    base = np.eye(4)
+    base[:2, 3] = base_xy
+    return SimpleNamespace(mj=SimpleNamespace(robot=SimpleNamespace(base=base)))
+
+
+def _at(x: float, y: float, z: float = 0.5) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def test_steer_around_base_swings_round_the_side_with_the_least_net_turn() -> None:
+    """A reach straight through the base axis gets waypoints on an arc at least ``min_r`` out; of the two sides,
+    the one after which the base has turned least over the whole task (the wrist does not wind up); a reach that
+    stays clear of the axis is left alone."""
+    from visuomotor.teleop.operator import Button, Reach
+    from visuomotor.teleop.tasks import steer_around_base
+
+    arm = _arm_at((0.2, -0.1))
+    b = np.array([0.2, -0.1])
+    # start east of the base, then west (through the axis), then south: round the north side the base turns
+    # +180° then +90° (net 270°); round the south side -180° then +90° (net -90°): the south side wins
+    stages = [Reach(_at(0.2 - 0.8, -0.1 + 0.01), 0.01, 0.1), Button(True, 0.5), Reach(_at(0.2, -0.1 - 0.8), 0.01, 0.1)]
+    out = steer_around_base(stages, arm, _at(0.2 + 0.8, -0.1))
+    wps = [s for s in out if isinstance(s, Reach) and not any(s is t for t in stages)]
+    assert len(wps) >= 3
+    pts = [_at(1.0, -0.1)[:2, 3]] + [s.goal[:2, 3] for s in out if isinstance(s, Reach)]
+    for s in wps:
+        r = float(np.linalg.norm(s.goal[:2, 3] - b))
+        assert r >= 0.4 - 1e-9 and s.goal[1, 3] < -0.1  # out on the arc, round the south side
+    for p, q in zip(pts[:-1], pts[1:]):  # no leg of the new path passes near the axis
+        a, d = p - b, q - p
+        u = float(np.clip(-a @ d / (d @ d), 0, 1))
+        assert float(np.linalg.norm(a + u * d)) > 0.35
+    assert [s for s in out if any(s is t for t in stages)] == stages  # the task's own stages kept, in order
+    # clear of the axis: unchanged
+    clear = [Reach(_at(0.2, -0.1 + 0.8), 0.01, 0.1)]
+    kept = steer_around_base(clear, arm, _at(1.0, -0.1))
+    assert len(kept) == 1 and kept[0] is clear[0]
+
+
+def test_hand_over_brings_a_parked_arm_to_its_working_posture() -> None:
+    """Set-up 1's iiwa parks turned away from the pack; before a teleoperated task the cell moves it (along a
+    collision-checked path) to its working posture, and not again once there."""
+    from visuomotor.teleop.tasks import TeleopTaskConfig, _arm_for, build_cell, hand_over
+
+    cell, _, _ = build_cell(TeleopTaskConfig(task="remove_fastener", mapping="cartesian", seed=0, record=False))
+    arm = _arm_for(cell, ("gripper",))
+    assert arm.q_work is not None and abs(arm.mj.q[0] - arm.q_work[0]) > 2.0
+    dt, failed = hand_over(cell, arm)
+    assert failed is None and dt > 1.0
+    assert np.abs(arm.mj.q - arm.q_work).max() < 0.05
+    assert hand_over(cell, arm) == (0.0, None)
+
+
+def test_bellows_seal_cups_that_a_slightly_tilted_tool_holds_off_the_face() -> None:
+    """Rigid cup geoms on a tool tilted by 1.5°: the low cups touch the module, the high ones stand ~1.5 mm off.
+    With the bellows' 2 mm stroke all cups seal; without it only the touching ones do."""
+    import mujoco
+
+    from visuomotor.disassembly.motion import ik_tcp
+    from visuomotor.teleop.tasks import TeleopTaskConfig, _arm_for, _part_pose, _top_point, build_cell
+
+    cell, target, _ = build_cell(TeleopTaskConfig(task="sort", mapping="cartesian", seed=0, record=False))
+    arm = _arm_for(cell, ("suction",))
+    c = cell.pack.components[target]
+    top = _top_point(cell, c, _part_pose(cell, target))
+    wMt = np.eye(4)
+    wMt[:3, :3] = np.diag([1.0, -1.0, -1.0]) @ rotation_from_thetau(np.array([np.radians(1.5), 0.0, 0.0]))
+    wMt[:3, 3] = top + np.array([0.0, 0.0, 0.0006])  # cups ±35 mm off the tilt axis: −0.3 mm and +1.5 mm
+    q = ik_tcp(arm, wMt)
+    assert q is not None
+    arm.mj.set_q(q)
+    mujoco.mj_forward(cell.model, cell.data)
+    tool = arm.tool
+    tool.update_seals(cell)
+    assert sum(tool.sealed) == 4 and {cell.model.body(b).name for b in tool.seal_body} == {target}
+    tool.spec = tool.spec.model_copy(update={"bellows_stroke_m": 0.0})
+    tool.update_seals(cell)
+    assert 1 <= sum(tool.sealed) <= 2

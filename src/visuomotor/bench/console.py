@@ -4,8 +4,9 @@ The console (live cell + server) runs in this process; a WebSocket client on 127
 and releases a key every ``period_s``, each message numbered, and receives the frames. A frame carries the number
 of the last input applied before it was rendered, so the latency of an input is the time from sending it to the
 first frame of any view that acknowledges it (key → command → simulation → render → frame back). The frame rate
-is counted per view over the run. Writes ``DIR/results.json`` and ``DIR/report.md``; the targets are ≤ 50 ms
-latency and ≥ 20 frames/s per view at 640 × 480.
+is counted per view over the run (the views are requested at ``fps``, 25 by default: the stream is paced at that
+rate, so a request of exactly 20 could never measure more than 20). Writes ``DIR/results.json`` and
+``DIR/report.md``; the targets are ≤ 50 ms latency and ≥ 20 frames/s per view at 640 × 480.
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ async def _client(port: int, duration_s: float, period_s: float, n_views: int) -
 
 
 def run_console_bench(out: str | Path, duration_s: float = 10.0, size: tuple[int, int] = (640, 480),
-                      fps: float = 20.0, period_s: float = 0.25) -> dict[str, Any]:
+                      fps: float = 25.0, period_s: float = 0.25) -> dict[str, Any]:
     from visuomotor.console.app import serve
     from visuomotor.console.live import LiveCell
 
@@ -94,6 +95,7 @@ def run_console_bench(out: str | Path, duration_s: float = 10.0, size: tuple[int
     lat = np.array(r["latency_ms"], dtype=float)
     fps_view = [f / r["span_s"] for f in r["frames"]]
     res = {"benchmark": "console", "machine": machine_info(), "size": list(size), "fps_requested": fps,
+           "render_workers": live.render_workers,
            "duration_s": r["span_s"], "inputs": r["inputs"], "acknowledged": int(lat.size),
            "latency_ms": {"median": float(np.median(lat)) if lat.size else None,
                           "p95": float(np.percentile(lat, 95)) if lat.size else None,
@@ -110,7 +112,8 @@ def run_console_bench(out: str | Path, duration_s: float = 10.0, size: tuple[int
     lines = ["# Operator console: latency and frame rate", "",
              f"{size[0]}×{size[1]}, {len(live.views)} views requested at {fps:g} frames/s each, "
              f"{res['inputs']} key events over {r['span_s']:.1f} s on 127.0.0.1; rendering is MuJoCo's offscreen "
-             f"renderer (here {res['render_ms_mean'] or float('nan'):.1f} ms per frame incl. JPEG).", "",
+             f"renderer in {live.render_workers} worker thread(s) (here {res['render_ms_mean'] or float('nan'):.1f} "
+             "ms per frame incl. JPEG).", "",
              "| target | measured | verdict |", "|---|---|---|"]
     for t in res["targets"]:
         v = "—" if t["value"] is None else f"{t['value']:.1f}"

@@ -1,7 +1,11 @@
 r"""The console's live simulation: one cell, one teleoperated arm, camera views rendered as JPEG frames.
 
 A background thread ticks a :class:`~visuomotor.teleop.session.TeleopSession` (keyboard and gamepad twists through
-the Cartesian mapping, axes = the cell's) in real time and renders the views round-robin at ``fps`` per view.
+the Cartesian mapping, axes = the cell's) in real time; ``render_workers`` other threads (default 2, each with its
+own GL context) render the views round-robin at ``fps`` per view. A worker copies the scene out of the simulation
+under the lock and draws and JPEG-encodes it outside it (MuJoCo's ``mjr_render`` and OpenCV's encoder release the
+GIL). Most of a software-rendered frame (Mesa llvmpipe) is the driver's per-draw work, single-threaded per
+context, so two contexts on two cores render more frames per second than one.
 Inputs from the page (:meth:`LiveCell.handle`) change the devices immediately; every frame carries the sequence
 number of the last input applied before it was rendered, so a client can time key press → simulation → frame.
 ``done`` / ``abort`` resolve the flagged step (:meth:`LiveCell.wait_decision`), the console operator of
@@ -47,24 +51,31 @@ class LiveCell:
     """See the module docstring. ``task``/``target`` choose the cell's state and the arm (the tool's)."""
 
     def __init__(self, pack: str = "leaf2011", setup: str | None = None, task: str = "unbolt", target: str | None = None,
-                 seed: int = 0, size: tuple[int, int] = (640, 480), fps: float = 20.0, eye_in_hand: bool = True,
+                 seed: int = 0, size: tuple[int, int] = (640, 480), fps: float = 25.0, eye_in_hand: bool = True,
                  plan: list[dict[str, Any]] | None = None, flag: dict[str, Any] | None = None,
-                 state: Any = None, pack_model: Any = None, setup_spec: Any = None) -> None:
+                 state: Any = None, pack_model: Any = None, setup_spec: Any = None, render_workers: int = 2) -> None:
         from visuomotor.teleop.mappings import CartesianDeltaMapper
         from visuomotor.teleop.session import SessionConfig, TeleopSession
-        from visuomotor.teleop.tasks import TeleopTaskConfig, _arm_for, build_cell
+        from visuomotor.teleop.tasks import TeleopTaskConfig, _arm_for, build_cell, hand_over
 
         if not (1 <= fps <= 60) or min(size) < 16 or max(size) > 1920:
             raise ValueError(f"fps must be within 1..60 and the view size within 16..1920 px, got {fps}, {size}")
+        if not 1 <= render_workers <= 8:
+            raise ValueError(f"render_workers must be within 1..8, got {render_workers}")
         cfg = TeleopTaskConfig(task=task, pack=pack, setup=setup, target=target, seed=seed, record=False)
         self.cell, self.target, skill = build_cell(cfg, video_size=size, state=state, pack_model=pack_model,
                                                    setup_spec=setup_spec)
         kinds = ("nutrunner",) if skill == "unbolt" else ("suction",) if skill == "sort" else ("gripper", "suction")
         self.arm = _arm_for(self.cell, kinds)
+        hand_over(self.cell, self.arm)  # a parked arm is brought to its working posture first
         self.device = ConsoleDevice()
         self.session = TeleopSession(self.cell, self.arm.id, self.device, CartesianDeltaMapper(),
                                      SessionConfig(record=False))
         self.size, self.fps = size, fps
+        # cylinders and capsules (shanks, cups, links) drawn with 12 facets around, not 28: a fifth less time per
+        # software-rendered frame (llvmpipe), no visible difference at the console's size
+        self.cell.model.vis.quality.numslices = 12
+        self.cell.model.vis.quality.numstacks = 8
         self.views = [f"cam:{c.id}" for c in self.cell.setup.cameras]
         if eye_in_hand and self.arm.camera:
             self.views.append(self.arm.camera)
@@ -82,6 +93,11 @@ class LiveCell:
         self.lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._render_threads: list[threading.Thread] = []
+        self.render_workers = render_workers
+        self._sched = threading.Lock()  # frame slots and publication
+        self._slot, self._slot_t = 0, time.perf_counter()
+        self._slot_shown = [-1] * len(self.views)
         self.render_ms: list[float] = []
         self.error: str | None = None
 
@@ -133,53 +149,69 @@ class LiveCell:
         if self._thread is None:
             self._thread = threading.Thread(target=self._run, name="visuomotor-console-sim", daemon=True)
             self._thread.start()
+            self._render_threads = [threading.Thread(target=self._render_loop, name=f"visuomotor-console-render{i}",
+                                                     daemon=True) for i in range(self.render_workers)]
+            for th in self._render_threads:
+                th.start()
         return self
 
     def stop(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
+        for th in (self._thread, *self._render_threads):
+            if th is not None:
+                th.join(timeout=5)
 
     def _run(self) -> None:
+        """The simulation in real time: it never runs ahead of the wall clock."""
+        t_wall0, t_sim0 = time.perf_counter(), self.cell.t
+        while not self._stop.is_set():
+            with self.lock:
+                applied = self.input_seq
+                if self.cell.t - t_sim0 < time.perf_counter() - t_wall0:
+                    self.session.tick()
+                self.applied_seq = applied
+            if self.cell.t - t_sim0 >= time.perf_counter() - t_wall0:
+                time.sleep(0.001)
+
+    def _next_slot(self, period: float) -> tuple[int, float]:
+        """The next frame slot (its number and wall time) for a render worker: slots ``period`` apart, never
+        more than one period in the past (a slow frame does not cause a burst)."""
+        with self._sched:
+            k, t = self._slot, self._slot_t
+            self._slot += 1
+            self._slot_t = max(t + period, time.perf_counter() - period)
+            return k, t
+
+    def _render_loop(self) -> None:
+        """One render worker (its own GL context): slot ``k`` renders view ``k mod n``. Several workers overlap,
+        since most of a software-rendered frame is the driver's per-draw work on one core."""
         import cv2
         import mujoco
 
-        # cylinders and capsules (shanks, cups, links) drawn with 12 facets around, not 28: a fifth less time per
-        # software-rendered frame (llvmpipe), no visible difference at the console's size
-        self.cell.model.vis.quality.numslices = 12
-        self.cell.model.vis.quality.numstacks = 8
         try:
             renderer = mujoco.Renderer(self.cell.model, self.size[1], self.size[0])
         except Exception as exc:  # noqa: BLE001 - no GL context: the console still serves state
             self.error = f"offscreen rendering failed ({exc}); set MUJOCO_GL=egl"
-            renderer = None
+            return
         period = 1.0 / (self.fps * max(1, len(self.views)))
-        t_wall0, t_sim0 = time.perf_counter(), self.cell.t
-        next_frame, k = time.perf_counter(), 0
-        while not self._stop.is_set():
-            with self.lock:
-                applied = self.input_seq
-                # real time: the simulation never runs ahead of the wall clock
-                if self.cell.t - t_sim0 < time.perf_counter() - t_wall0:
-                    self.session.tick()
-                self.applied_seq = applied
-            now = time.perf_counter()
-            if renderer is not None and now >= next_frame:
+        try:
+            while not self._stop.is_set():
+                k, t_slot = self._next_slot(period)
+                while not self._stop.is_set() and time.perf_counter() < t_slot:
+                    time.sleep(min(t_slot - time.perf_counter(), 0.002))
                 v = k % len(self.views)
                 t0 = time.perf_counter()
-                with self.lock:
+                with self.lock:  # the scene is copied out of the simulation's state; drawing needs no lock
                     renderer.update_scene(self.cell.data, camera=self.views[v])
-                    img = renderer.render()
                     ack = self.applied_seq
+                img = renderer.render()
                 ok, buf = cv2.imencode(".jpg", img[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 75])
-                self.render_ms.append(1e3 * (time.perf_counter() - t0))
-                if ok:
-                    self.frames[v] = buf.tobytes()
-                    self.frame_ack[v] = ack
-                    self.frame_seq[v] += 1
-                k += 1
-                next_frame = max(next_frame + period, time.perf_counter() - period)
-            if self.cell.t - t_sim0 >= time.perf_counter() - t_wall0:
-                time.sleep(0.001)
-        if renderer is not None:
+                with self._sched:
+                    self.render_ms.append(1e3 * (time.perf_counter() - t0))
+                    if ok and k > self._slot_shown[v]:  # a frame that finished late never replaces a newer one
+                        self._slot_shown[v] = k
+                        self.frames[v] = buf.tobytes()
+                        self.frame_ack[v] = ack
+                        self.frame_seq[v] += 1
+        finally:
             renderer.close()

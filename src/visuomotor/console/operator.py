@@ -18,7 +18,7 @@ from visuomotor.planning.plan import Task
 class ConsoleOperator(Operator):
     name = "console"
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8765, fps: float = 20.0,
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, fps: float = 25.0,
                  size: tuple[int, int] = (640, 480), timeout_s: float | None = None) -> None:
         self.host, self.port, self.fps, self.size, self.timeout_s = host, port, fps, size, timeout_s
         self.ex: Any = None

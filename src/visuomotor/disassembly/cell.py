@@ -351,6 +351,15 @@ class SuctionRuntime:
                 if i is not None and c.dist < 0.0005:
                     sealed[i] = True
                     body[i] = int(m.geom_bodyid[other])
+        stroke = self.spec.bellows_stroke_m
+        if stroke > 0 and any(sealed) and not all(sealed):
+            # the bellows of a cup near the part the others are pressed on stretch to its surface
+            for b in {x for x in body if x >= 0}:
+                geoms = range(int(m.body_geomadr[b]), int(m.body_geomadr[b] + m.body_geomnum[b]))
+                for i, g_cup in enumerate(self.cup_geoms):
+                    if not sealed[i] and any(_mj().mj_geomDistance(m, d, g_cup, g, stroke, None) < stroke
+                                             for g in geoms):
+                        sealed[i], body[i] = True, b
         self.sealed, self.seal_body = sealed, body
 
     def pre_step(self, cell: "Cell") -> None:
@@ -662,6 +671,7 @@ class ArmRuntime:
     root_body: int = 0  # the arm's root body (cvel/cacc are expressed about its subtree's centre of mass)
     link_geoms: Any = None  # bool mask over the model's geoms: this arm's links (without the tool)
     camera: str | None = None
+    q_work: FloatArray | None = None  # the working posture (set-up's ``q_work``, default home): see ArmSpec
 
     def hold(self) -> None:
         """Hold the current configuration (joint impedance)."""
@@ -748,6 +758,12 @@ class Cell:
         for arm_id, spec in self.info.arms.items():
             robot = self.info.robots[arm_id]
             mj = MjArm(m, d, robot, f"{arm_id}/", fMt=self.info.fMt[arm_id])
+            q_work = robot.q_home.copy() if spec.q_work is None else np.asarray(spec.q_work, dtype=float)
+            for name, q in (("q_home", robot.q_home), ("q_work", q_work)):
+                if np.any(q < robot.q_min) or np.any(q > robot.q_max):
+                    raise ValueError(f"arm {arm_id}: {name} {np.round(q, 3).tolist()} is outside the {robot.name}'s "
+                                     f"joint limits [{np.round(robot.q_min, 3).tolist()}, "
+                                     f"{np.round(robot.q_max, 3).tolist()}] rad")
             mj.set_q(robot.q_home)
             tool_spec = spec.tool_spec()
             tool: Any = None
@@ -771,7 +787,7 @@ class Cell:
             joint.guard = CELL_LIMIT_GUARD
             rt = ArmRuntime(
                 id=arm_id, mj=mj, tool=tool, tool_kind=tool_spec.kind, joint=joint,
-                cart=CartesianImpedance(q_posture=robot.q_home.copy(), guard=CELL_LIMIT_GUARD),
+                cart=CartesianImpedance(q_posture=q_work.copy(), guard=CELL_LIMIT_GUARD), q_work=q_work,
                 ft_force=int(m.sensor_adr[_id(m, "sensor", f"{arm_id}/force")]),
                 ft_torque=int(m.sensor_adr[_id(m, "sensor", f"{arm_id}/torque")]),
                 ft_site=_id(m, "site", f"{arm_id}/ft"), flange_body=flange, root_body=int(m.body_rootid[flange]),

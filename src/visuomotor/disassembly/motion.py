@@ -100,11 +100,15 @@ def ik_tcp(arm: Any, wMt: FloatArray, rng: np.random.Generator | None = None, se
     lo, hi = robot.q_min + margin * span, robot.q_max - margin * span
     rng = rng or np.random.default_rng(0)
     q_now = arm.mj.q
-    starts = [np.clip(q_now, lo, hi), np.clip(robot.q_home, lo, hi)]
-    # the current and home configurations with the base joint turned towards the goal (joint 1 turns about the
-    # base's vertical): DLS from there keeps the elbow and wrist the way they are
+    refs = [q_now, robot.q_home]
+    q_work = getattr(arm, "q_work", None)
+    if q_work is not None and not np.allclose(q_work, robot.q_home):
+        refs.append(np.asarray(q_work, dtype=float))  # an arm parked away from the pack works in another posture
+    starts = [np.clip(q, lo, hi) for q in refs]
+    # the current, home (and working) configurations with the base joint turned towards the goal (joint 1 turns
+    # about the base's vertical): DLS from there keeps the elbow and wrist the way they are
     b = robot.base
-    for q_ref in (q_now, robot.q_home):
+    for q_ref in refs:
         here = (inverse(b) @ robot.fk(q_ref))[:2, 3]
         goal = (inverse(b) @ wMf)[:2, 3]
         if np.linalg.norm(here) > 0.05 and np.linalg.norm(goal) > 0.05:

@@ -95,7 +95,20 @@ class ArmSpec(_Strict):
     base: PoseSpec
     tool: str | ParallelGripperSpec | SuctionSpec | NutrunnerSpec | CutterSpec
     camera: EyeInHandSpec | None = None
-    q_home: list[float] | None = None
+    q_home: list[float] | None = None  # where the arm parks (rad; default: the robot model's home)
+    # the posture it works in over the pack (rad; default q_home): the null-space reference of its Cartesian
+    # impedance, and where a teleoperation session hands the arm to the operator. An arm parked away from the pack
+    # needs one: a null space pulling towards the park pose twists the arm while it works at the pack.
+    q_work: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _postures(self) -> "ArmSpec":
+        n = {"panda": 7, "iiwa": 7, "ur10e": 6}[self.robot]
+        for name in ("q_home", "q_work"):
+            v = getattr(self, name)
+            if v is not None and len(v) != n:
+                raise ValueError(f"arm {self.id}: {name} needs {n} joint angles for a {self.robot}, got {len(v)}")
+        return self
 
     @field_validator("tool")
     @classmethod

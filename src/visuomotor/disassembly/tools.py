@@ -79,6 +79,10 @@ class SuctionSpec(_Spec):
     safety_factor: float = Field(2.0, ge=1, le=10)  # the sizing rule the skill checks before lifting
     mass_kg: float = Field(0.8, ge=0, le=20)
     length_m: float = Field(0.12, gt=0.01, le=0.5)  # flange to cup face (TCP)
+    # the cups' bellows take up this much height difference: while one cup is pressed on a part, another whose face
+    # is within ``bellows_stroke_m`` of the same part seals too (its bellows stretch to the surface). The cup geoms
+    # are rigid, so without it a tool tilted by 0.5° seals one cup of four (0.9 mm across the diagonal)
+    bellows_stroke_m: float = Field(0.002, ge=0, le=0.02)
 
     def holding_force_n(self, vacuum_kpa: float | None = None) -> float:
         """Simulated holding force (N) at ``vacuum_kpa`` (default: the nominal vacuum)."""

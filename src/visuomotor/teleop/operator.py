@@ -8,8 +8,10 @@ The model is built from textbook human-motor-control regularities, not fitted to
 * **Aimed movements (speed–accuracy trade-off).** Each correction is one submovement of minimum-jerk profile
   whose duration follows Fitts' law, ``MT = a + b log₂(2D/W + 1)``, with ``D`` the perceived distance and ``W``
   twice the tolerance the phase needs; its endpoint scatters with a standard deviation proportional to the
-  distance (``endpoint_cv · D``, Schmidt's law of aimed movements). Coarse → fine emerges: large fast moves,
-  then small slow ones until the perceived error is within tolerance.
+  distance (``endpoint_cv · D``, Schmidt's law of aimed movements) around a point ``undershoot · D`` short of the
+  goal: people's primary submovements fall short of a target rather than past it, since an overshoot costs a
+  reversal (the undershoot bias of aiming studies, a few per cent of the amplitude). Coarse → fine emerges: large
+  fast moves, then small slow ones until the perceived error is within tolerance.
 * **Tremor.** Physiological tremor at the hand: a sinusoid of ``tremor_hz`` (8–12 Hz band) and amplitude
   ``tremor_m`` plus white jitter, scaled into the slave by the mapping's position scale.
 * **Clutching.** A stroke that would leave the stylus' workspace is cut at its edge: the operator releases the
@@ -56,6 +58,7 @@ class OperatorModel(BaseModel):
     fitts_a_s: float = Field(0.15, ge=0, le=2)
     fitts_b_s: float = Field(0.12, ge=0.01, le=1)  # s per bit
     endpoint_cv: float = Field(0.06, ge=0, le=0.5)
+    undershoot: float = Field(0.04, ge=0, le=0.3)  # mean shortfall of a submovement, fraction of its distance
     visual_sigma_m: float = Field(0.0008, ge=0, le=0.05)
     visual_sigma_rad: float = Field(0.012, ge=0, le=0.5)
     tremor_m: float = Field(0.0002, ge=0, le=0.005)
@@ -259,8 +262,8 @@ class SimulatedOperator:
             A = float(np.linalg.norm(dr))
             bits = max(math.log2(2 * D / (2 * st.tol_m) + 1), math.log2(2 * A / (2 * st.tol_rad) + 1))
             mt = max(m.fitts_a_s + m.fitts_b_s * bits, 1.875 * D / m.max_hand_speed_m_s)  # min-jerk peak = 1.875 D/MT
-            aim_p = dp + self.rng.normal(0.0, m.endpoint_cv * D / math.sqrt(3), 3)
-            aim_r = dr + self.rng.normal(0.0, m.endpoint_cv * A / math.sqrt(3), 3)
+            aim_p = (1.0 - m.undershoot) * dp + self.rng.normal(0.0, m.endpoint_cv * D / math.sqrt(3), 3)
+            aim_r = (1.0 - m.undershoot) * dr + self.rng.normal(0.0, m.endpoint_cv * A / math.sqrt(3), 3)
             self.submovements += 1
             self._move(aim_p, aim_r, mt)
             self._wait(m.reaction_s)

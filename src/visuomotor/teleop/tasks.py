@@ -23,6 +23,7 @@ iiwa slaves — the thesis used Pandas; the mappings take any arm).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -236,6 +237,59 @@ def stages_for(cell: Any, arm: Any, task: str, target: str, bin_category: str | 
     ]
 
 
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def steer_around_base(stages: list[Any], arm: Any, wMt_start: np.ndarray, min_r_m: float = 0.25,
+                      max_step_rad: float = math.pi / 4) -> list[Any]:
+    """Insert waypoints before each reach whose straight path would take the TCP closer than ``min_r_m`` to the
+    arm's base axis (its vertical through joint 1, seen from above): a person swings the tool around the robot
+    instead of driving it through its shoulder. Near that axis an arm must fold its elbow and turn its base fast
+    (the shoulder singularity), and a Cartesian mapping drags it into configurations whose links hit the stand.
+
+    The waypoints follow an arc of radius ``max(min_r, r_start, r_goal)`` (steps of at most ``max_step_rad``), at
+    the higher of the two heights, with the goal's orientation, round the side that leaves the base the smallest
+    net turn over the whole task: with the tool's heading held, the last joint turns with the base joint, so the
+    other side can wind a wrist against its limit (a UR's ±2π) by the time the part reaches its bin."""
+    base = arm.mj.robot.base[:2, 3]
+    # the bearings (about the base axis) of the TCP's way points: the start, then every absolute reach goal
+    pts: list[np.ndarray] = [np.asarray(wMt_start, dtype=float)[:3, 3]]
+    for st in stages:
+        if isinstance(st, Reach) and not callable(st.goal):
+            pts.append(st.goal[:3, 3])
+    turns = [_wrap(math.atan2(*(b[:2] - base)[::-1]) - math.atan2(*(a[:2] - base)[::-1]))
+             for a, b in zip(pts[:-1], pts[1:])]
+    out: list[Any] = []
+    k = 0  # index of the segment that ends at the next absolute reach goal
+    net = 0.0
+    for st in stages:
+        if not isinstance(st, Reach) or callable(st.goal):
+            out.append(st)  # a relative reach moves along the tool axis: no turn about the base
+            continue
+        p0, p1 = pts[k], pts[k + 1]
+        a, b = p0[:2] - base, p1[:2] - base
+        ab = b - a
+        u = float(np.clip(-a @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+        turn = turns[k]
+        if float(np.linalg.norm(a + u * ab)) < min_r_m:
+            rest = sum(turns[k + 1:])
+            other = turn - math.copysign(2 * math.pi, turn) if abs(turn) > 1e-9 else 2 * math.pi
+            turn = min((turn, other), key=lambda t: abs(net + t + rest))
+            r = max(min_r_m, float(np.linalg.norm(a)), float(np.linalg.norm(b)))
+            n = max(2, math.ceil(abs(turn) / max_step_rad))
+            ang0 = math.atan2(a[1], a[0])
+            for i in range(1, n):
+                wp = st.goal.copy()
+                wp[:2, 3] = base + r * np.array([math.cos(ang0 + turn * i / n), math.sin(ang0 + turn * i / n)])
+                wp[2, 3] = max(p0[2], p1[2])
+                out.append(Reach(wp, max(st.tol_m, 0.03), max(st.tol_rad, 0.2), st.phase, st.tool, st.max_s))
+        net += turn
+        out.append(st)
+        k += 1
+    return out
+
+
 def _fastener_stages(cell: Any, arm: Any, target: str) -> list[Any]:
     """Gripper over the head, fingers across two flats at the head's height, close, pull straight out along the
     fastener's axis, carry to the fasteners bin, open."""
@@ -341,6 +395,24 @@ def _yaw_along(c: Any, wMo: np.ndarray, kind: str) -> float:
     return float((yaw + np.pi / 2) % np.pi - np.pi / 2)
 
 
+def hand_over(cell: Any, arm: Any, tol_rad: float = 0.05) -> tuple[float, str | None]:
+    """Bring ``arm`` to its working posture (the set-up's ``q_work``) before the operator takes it: an automatic
+    joint move along a collision-checked path, as a cell does before it hands an arm over (a parked arm, e.g.
+    set-up 1's iiwa turned away from the pack, is no place to start teleoperating from). Returns the move's
+    duration (simulated s; not part of the operator's time) and ``None``, or the reason the move failed."""
+    from visuomotor.disassembly.motion import nearest_turn
+    from visuomotor.disassembly.skills.common import clear_path_move
+
+    robot = arm.mj.robot
+    q_work = robot.q_home if arm.q_work is None else arm.q_work
+    q_goal = nearest_turn(q_work, arm.mj.q, robot.q_min, robot.q_max)
+    if float(np.abs(q_goal - arm.mj.q).max()) <= tol_rad:
+        return 0.0, None
+    t0 = cell.t
+    r, _ = clear_path_move(cell, arm, q_goal)
+    return cell.t - t0, None if r else f"the hand-over move to the working posture failed ({r.reason}: {r.guard})"
+
+
 def make_master(cfg: TeleopTaskConfig, cell: Any, arm: Any) -> tuple[Any, Any]:
     """Device and mapping of ``cfg.mapping`` for ``arm``: a Phantom-Omni-like stylus with the Cartesian delta
     mapping (master axes = the slave base's axes), or an identical leader arm with joint mirroring."""
@@ -367,6 +439,7 @@ def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = 
         g = cell.pack.components[target].grasp
         kinds = (g,) if g in ("suction", "gripper") else ("gripper", "suction")
     arm = _arm_for(cell, kinds)
+    handover_s, handover_fail = hand_over(cell, arm)
     device, mapping = make_master(cfg, cell, arm)
     session = TeleopSession(cell, arm.id, device, mapping, SessionConfig(record=cfg.record),
                             part=target if skill != "cut" else None)
@@ -375,7 +448,10 @@ def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = 
     t0 = cell.t
     reason, message = None, ""
     try:
-        op.run(session, stages_for(cell, arm, cfg.task, target, cfg.bin_category), cfg.time_budget_s)
+        if handover_fail is not None:
+            raise StageFailed("handover", handover_fail)
+        stages = steer_around_base(stages_for(cell, arm, cfg.task, target, cfg.bin_category), arm, session.tcp())
+        op.run(session, stages, cfg.time_budget_s)
         arm.hold()
         arm.mj.payload_mass = 0.0
         cell.settle(1.0)
@@ -399,6 +475,7 @@ def run_teleop_task(cfg: TeleopTaskConfig, state: Any = None, pack_model: Any = 
         if cfg.record else None
     return TeleopResult(cfg, success, reason, message, cell.t - t0, dict(op.phase_time_s), session.peak_force_n,
                         op.clutches, op.submovements, time.perf_counter() - w0, ep,
-                        {"arm": arm.id, "real_time_factor": cell.real_time_factor(), "ticks": session.ticks,
+                        {"arm": arm.id, "handover_s": handover_s, "real_time_factor": cell.real_time_factor(),
+                         "ticks": session.ticks,
                          "tick_wall_s": session.tick_wall_s, "record_wall_s": session.record_wall_s,
                          "recording_share": session.record_wall_s / session.tick_wall_s if session.tick_wall_s else None})

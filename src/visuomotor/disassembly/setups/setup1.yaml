@@ -28,6 +28,7 @@ arms:
     camera: {pos_m: [0.06, 0.0, -0.09], look_at_m: [0.0, 0.0, 0.06], up_m: [1, 0, 0]}
     q_home: [2.6, 0.157, 0.0, -1.132, 0.0, 1.852, 0.0]   # parked turned away from the pack (towards +x, -y): at
     # joint 1 = 0 its upper arm hovered over the pack, where the wrench arm works, and over its way to the bins
+    q_work: [0.0, 0.157, 0.0, -1.132, 0.0, 1.852, 0.0]   # its posture over the pack (null-space reference, hand-over)
 bins:
   - {id: fasteners, category: recycle, pose: {pos_m: [1.15, 0.65, 0.0]}, size_m: [0.35, 0.35, 0.3]}
   - {id: waste, category: waste, pose: {pos_m: [-0.25, 1.05, 0.0]}, size_m: [0.35, 0.35, 0.3]}

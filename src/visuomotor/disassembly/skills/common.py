@@ -39,17 +39,31 @@ def raised_q(arm: Any, q: np.ndarray, height_m: float, margin: float = 0.05) -> 
     return np.asarray(res.q, dtype=float)
 
 
+def clear_path_move(cell: Any, arm: Any, q_goal: np.ndarray, guard: Any = None, speed: float = 0.35,
+                    held: tuple[str, ...] = ()) -> tuple[MoveResult, Any]:
+    """A joint move of ``arm`` to ``q_goal`` along the path the cell's kinematic collision check finds clear
+    (:func:`~visuomotor.disassembly.clearance.plan_joint_path`: direct, raised, or via home; the direct path if
+    none is); ``held`` are parts in the gripper's fingers that go with the arm. Returns the move's result and the
+    :class:`~visuomotor.disassembly.clearance.PathPlan` it followed."""
+    robot = arm.mj.robot
+    plan = plan_joint_path(PathChecker(cell, arm.id, held=held), q_goal, lambda q, h: raised_q(arm, q, h),
+                           q_home=nearest_turn(robot.q_home, arm.mj.q, robot.q_min, robot.q_max))
+    r = MoveResult(True)
+    for q in plan.waypoints:
+        r = move_joints(cell, arm.id, q, speed=speed, guard=guard)
+        if not r:
+            break
+    return r, plan
+
+
 def clear_joint_move(ctx: Context, q_goal: np.ndarray, guard: Any = None, speed: float = 0.35) -> MoveResult:
-    """A joint move to ``q_goal`` along a path the cell's kinematic collision check finds clear
-    (:func:`~visuomotor.disassembly.clearance.plan_joint_path`: direct, raised, or via home); the number of detours
-    and of moves with no clear path are counted in the outcome's measurements (``transit_detours``,
-    ``transit_unclear``)."""
+    """:func:`clear_path_move` within a skill: the number of detours and of moves with no clear path are counted
+    in the outcome's measurements (``transit_detours``, ``transit_unclear``)."""
     cell, arm = ctx.cell, ctx.arm
     # a part in the gripper's fingers (held by friction, no weld) goes with the arm too
     held = (ctx.target,) if (arm.tool_kind == "gripper" and arm.mj.payload_mass > 0
                              and ctx.target in cell.info.active_components) else ()
-    plan = plan_joint_path(PathChecker(cell, arm.id, held=held), q_goal, lambda q, h: raised_q(arm, q, h),
-                           q_home=nearest_turn(arm.mj.robot.q_home, arm.mj.q, arm.mj.robot.q_min, arm.mj.robot.q_max))
+    r, plan = clear_path_move(cell, arm, q_goal, guard, speed, held)
     m = ctx.outcome.measurements
     if plan.clear and plan.candidate != "direct":
         m["transit_detours"] = int(m.get("transit_detours", 0)) + 1
@@ -57,11 +71,6 @@ def clear_joint_move(ctx: Context, q_goal: np.ndarray, guard: Any = None, speed:
     if not plan.clear:
         m["transit_unclear"] = int(m.get("transit_unclear", 0)) + 1
         m["transit_blocked"] = plan.blocked[0] if plan.blocked else ""
-    r = MoveResult(True)
-    for q in plan.waypoints:
-        r = move_joints(cell, arm.id, q, speed=speed, guard=guard)
-        if not r:
-            return r
     return r
 
 
