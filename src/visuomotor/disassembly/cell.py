@@ -491,7 +491,6 @@ class NutrunnerRuntime:
         return lateral, angle, axial, abs(err)
 
     def post_step(self, cell: "Cell") -> None:
-        d, m = cell.data, cell.model
         spec = self.spec
         if self.carrying is not None or self.mode == "idle" and self.target is None:
             return

@@ -931,14 +931,12 @@ class _Expander:
         # bus-bar cover over the terminal face, terminal covers at the two stack terminals
         if s.bus_bar_cover is not None:
             cv = s.bus_bar_cover
-            cov_local = np.abs(R.T @ ext)  # block extents in module axes
             # the cover rests on the terminal bolts' heads (posts, bus bar 3 mm, M6 head 4 mm, 0.5 mm clearance)
             c_center = center + (face_half + post + 0.0075 + 0.5 * cv.thickness_m) * face_axis
             Rc = np.column_stack([stack_dir, np.cross(face_axis, stack_dir), face_axis])
             span = float(np.abs(stack_dir) @ ext)
             width = float(np.abs(along) @ np.abs(R) @ np.array([L, W, T]))
             cboxes = [Box(c_center, Rc, np.array([span, width * 0.9, cv.thickness_m]))]
-            del cov_local
             cid = f"{s.id}.bus_bar_cover"
             cover = Component(id=cid, type="bus_bar_cover", name=f"{s.id} bus-bar cover", boxes=cboxes,
                               mass_kg=_mass(cboxes, cv.material, cv.mass_kg), material=cv.material, parent=frame_id,
