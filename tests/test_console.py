@@ -188,7 +188,7 @@ def test_console_bench_round_trip(tmp_path) -> None:
                  "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "results.json").read_text())
     assert res["inputs"] >= 4 and res["acknowledged"] >= 1 and len(res["fps_per_view"]) == 3
-    assert res["render_workers"] == 2
+    assert res["render_workers"] == 2 and res["first_frames_s"] > 0  # measured after every view sent a frame
     assert all(v > 0 for v in res["fps_per_view"].values()) and (tmp_path / "report.md").is_file()
     assert main(["bench", "console", "--duration", "0.1", "--out", str(tmp_path)]) == 2
 

@@ -5,7 +5,8 @@ and releases a key every ``period_s``, each message numbered, and receives the f
 of the last input applied before it was rendered, so the latency of an input is the time from sending it to the
 first frame of any view that acknowledges it (key → command → simulation → render → frame back). The frame rate
 is counted per view over the run (the views are requested at ``fps``, 25 by default: the stream is paced at that
-rate, so a request of exactly 20 could never measure more than 20). Writes ``DIR/results.json`` and
+rate, so a request of exactly 20 could never measure more than 20). The client connects once every view has sent
+a frame (``first_frames_s``, the start-up, is reported but not measured as latency). Writes ``DIR/results.json`` and
 ``DIR/report.md``; the targets are ≤ 50 ms latency and ≥ 20 frames/s per view at 640 × 480.
 """
 
@@ -78,14 +79,19 @@ def run_console_bench(out: str | Path, duration_s: float = 10.0, size: tuple[int
         raise ValueError(f"duration_s must be within 1..600 s, got {duration_s}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    live = LiveCell(task="unbolt", size=size, fps=fps).start()
+    live = LiveCell(task="unbolt", size=size, fps=fps)
+    t_start = time.monotonic()
+    live.start()
     port = _free_port()
     server = serve(live, port=port)
     th = threading.Thread(target=server.run, daemon=True)
     th.start()
-    t0 = time.monotonic()
-    while not server.started and time.monotonic() - t0 < 30:
+    # measure the running console, not its start: the first simulation steps compile (numba, on a cold cache
+    # seconds long, under the scene lock) and the first frames build the GL context; the wait is reported
+    while not (server.started and all(live.frame_seq)) and time.monotonic() - t_start < 300 and not live.error:
         time.sleep(0.05)
+    first_frames_s = time.monotonic() - t_start
+    live.render_ms.clear()  # the render time reported is the measured window's
     try:
         r = asyncio.run(_client(port, duration_s, period_s, len(live.views)))
     finally:
@@ -95,7 +101,7 @@ def run_console_bench(out: str | Path, duration_s: float = 10.0, size: tuple[int
     lat = np.array(r["latency_ms"], dtype=float)
     fps_view = [f / r["span_s"] for f in r["frames"]]
     res = {"benchmark": "console", "machine": machine_info(), "size": list(size), "fps_requested": fps,
-           "render_workers": live.render_workers,
+           "render_workers": live.render_workers, "first_frames_s": first_frames_s,
            "duration_s": r["span_s"], "inputs": r["inputs"], "acknowledged": int(lat.size),
            "latency_ms": {"median": float(np.median(lat)) if lat.size else None,
                           "p95": float(np.percentile(lat, 95)) if lat.size else None,
@@ -113,7 +119,8 @@ def run_console_bench(out: str | Path, duration_s: float = 10.0, size: tuple[int
              f"{size[0]}×{size[1]}, {len(live.views)} views requested at {fps:g} frames/s each, "
              f"{res['inputs']} key events over {r['span_s']:.1f} s on 127.0.0.1; rendering is MuJoCo's offscreen "
              f"renderer in {live.render_workers} worker thread(s) (here {res['render_ms_mean'] or float('nan'):.1f} "
-             "ms per frame incl. JPEG).", "",
+             f"ms per frame incl. JPEG). Measured once every view had sent a frame, {first_frames_s:.1f} s after "
+             "the start.", "",
              "| target | measured | verdict |", "|---|---|---|"]
     for t in res["targets"]:
         v = "—" if t["value"] is None else f"{t['value']:.1f}"

@@ -91,10 +91,10 @@ def make_app(source: LiveCell | Hub) -> Any:
                         if live.frame_seq[v] != sent[v] and live.frames[v] is not None:
                             sent[v] = live.frame_seq[v]
                             await socket.send_bytes(frame_message(v, live.frame_ack[v], sent[v], live.frames[v]))
-                if k % 10 == 0:
+                if k % 25 == 0:  # the state at 20 Hz, new frames polled every 2 ms
                     await socket.send_text(json.dumps(current_state()))
                 k += 1
-                await asyncio.sleep(0.005)
+                await asyncio.sleep(0.002)
 
         task = asyncio.create_task(sender())
         try:

@@ -72,10 +72,13 @@ class LiveCell:
         self.session = TeleopSession(self.cell, self.arm.id, self.device, CartesianDeltaMapper(),
                                      SessionConfig(record=False))
         self.size, self.fps = size, fps
-        # cylinders and capsules (shanks, cups, links) drawn with 12 facets around, not 28: a fifth less time per
-        # software-rendered frame (llvmpipe), no visible difference at the console's size
+        # cylinders and capsules (shanks, cups, links) drawn with 12 facets around, not 28, and box faces as one
+        # quad, not 4 x 4 (the 340 boxes of pack, fixtures and bins were two thirds of an overview frame): 40 %
+        # less time per software-rendered frame (llvmpipe). Only the per-vertex shading of large faces under the
+        # spotlight changes, by under 1 % of the image's mean intensity (docs/teleop.md)
         self.cell.model.vis.quality.numslices = 12
         self.cell.model.vis.quality.numstacks = 8
+        self.cell.model.vis.quality.numquads = 1
         self.views = [f"cam:{c.id}" for c in self.cell.setup.cameras]
         if eye_in_hand and self.arm.camera:
             self.views.append(self.arm.camera)
@@ -98,6 +101,7 @@ class LiveCell:
         self._sched = threading.Lock()  # frame slots and publication
         self._slot, self._slot_t = 0, time.perf_counter()
         self._slot_shown = [-1] * len(self.views)
+        self._ack_rendered = 0  # the newest applied input that a frame in the making shows
         self.render_ms: list[float] = []
         self.error: str | None = None
 
@@ -197,13 +201,19 @@ class LiveCell:
         try:
             while not self._stop.is_set():
                 k, t_slot = self._next_slot(period)
-                while not self._stop.is_set() and time.perf_counter() < t_slot:
-                    time.sleep(min(t_slot - time.perf_counter(), 0.002))
+                # wait for the slot, or start at once when the simulation has applied an input that no frame
+                # shows yet, though never before the previous slot's time: a frame moves earlier by at most one
+                # period, and the slots stay on their grid (the same rate however fast inputs come)
+                while not self._stop.is_set() and (now := time.perf_counter()) < t_slot:
+                    if self.applied_seq > self._ack_rendered and now >= t_slot - period:
+                        break
+                    time.sleep(min(t_slot - now, 0.001))
                 v = k % len(self.views)
                 t0 = time.perf_counter()
                 with self.lock:  # the scene is copied out of the simulation's state; drawing needs no lock
                     renderer.update_scene(self.cell.data, camera=self.views[v])
                     ack = self.applied_seq
+                    self._ack_rendered = max(self._ack_rendered, ack)
                 img = renderer.render()
                 ok, buf = cv2.imencode(".jpg", img[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 75])
                 with self._sched:
