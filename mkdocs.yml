@@ -43,6 +43,7 @@ nav:
       - Planning and teleoperation fallback: planning.md
       - Teleoperation and console: teleop.md
       - Perception of pack parts: perception.md
+      - Reliability under faults: reliability.md
   - Results:
       - Overview: results/index.md
       - Visual servoing: results/servo.md

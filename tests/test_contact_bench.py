@@ -130,8 +130,12 @@ def test_bench_contact_quick_cli_round_trip(tmp_path: Path) -> None:
     assert (out / "figures" / "cases_error.png").exists()
     for case in res["cases"].values():  # the safety layer's force limit held everywhere
         assert all(m["max_force_n"] <= 200.0 + 1e-9 for m in case["methods"].values())
-    # a rerun with the same configuration skips the finished stages
+    # a rerun with the same configuration skips the finished stages: nothing is recomputed or rewritten
+    mtime = (out / "results.json").stat().st_mtime_ns
     assert main(["bench", "contact", "--quick", "--out", str(out), "--stages", "cases"]) == 0
+    again = json.loads((out / "results.json").read_text())
+    assert again["timings_s"] == res["timings_s"] and again["cases"] == res["cases"]
+    assert (out / "results.json").stat().st_mtime_ns == mtime
 
 
 def test_seed_sweep_on_ray_collects_case_rmses(tmp_path: Path) -> None:

@@ -51,11 +51,12 @@ def test_null_space_leakage_bound(q, qd0):
     J = PANDA.jacobian(q, "flange")
     assert leakage(J, exact_projector(J), qd0) <= 1e-12 * max(1.0, np.linalg.norm(qd0))
     P = dls_projector(J, 0.1)
-    sigma_min = np.linalg.svd(J, compute_uv=False)[-1]
     # analytic bound: ‖J(I − J†λ J)‖ = max σ λ²/(σ² + λ²) ≤ λ/2
     assert leakage(J, P, qd0) <= 0.05 * np.linalg.norm(qd0) + 1e-12
-    if np.linalg.norm(qd0) > 0.5 and sigma_min < 0.5:
-        assert leakage(J, P, qd0) >= 0.0
+    # and the exact value: J(I − J†λ J) q̇0 = U diag(σ λ²/(σ² + λ²)) Vᵀ q̇0 (J = U Σ Vᵀ, λ = 0.1)
+    U, sig, Vt = np.linalg.svd(J, full_matrices=False)
+    expected = np.linalg.norm((sig * 0.01 / (sig**2 + 0.01)) * (Vt @ qd0))
+    assert abs(leakage(J, P, qd0) - expected) <= 1e-9 * max(1.0, np.linalg.norm(qd0))
 
 
 def test_dls_projector_leaks_measurably():

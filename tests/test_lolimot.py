@@ -120,8 +120,19 @@ def test_hdvs_dataset_generation(tmp_path):
     p = save_dataset(d, tmp_path / "d.npz")
     back = load_dataset(p)
     assert np.array_equal(back["y_train"], d["y_train"]) and back["meta"]["config"]["n_samples"] == 200
-    # the targets are the analytic HDVS direction of the clean inputs: zero error gives zero velocity
-    assert np.all(np.abs(d["X_test"]).max(axis=1) > 0)
+    # the targets are the analytic HDVS direction of the clean inputs: zero error gives zero velocity, and the
+    # direction shrinks with the error (the tenth of samples nearest the goal against the farthest tenth)
+    from visuomotor.learn import hdvs_data as hd
+    from visuomotor.servo import HDVS, Measurement
+
+    P = hd.tag_points(cfg.tag_size)
+    cdMo = hd.pose_from_vector(cfg.desired_cdMo)
+    s_star, Z_star = hd.project_points(cdMo, P)
+    at_goal = Measurement(s_star, s_star, Z_star, Z_star, cdMo, cdMo, P)
+    assert np.allclose(HDVS().direction(at_goal, at_goal.image_error()), 0.0, atol=1e-12)
+    e, y = np.linalg.norm(d["X_train"], axis=1), np.linalg.norm(d["y_train"], axis=1)
+    near, far = np.argsort(e)[:14], np.argsort(e)[-14:]
+    assert np.median(y[near]) < 0.5 * np.median(y[far])
     with pytest.raises(ValueError, match="roll_max"):
         HDVSDataConfig(roll_max=4.0)
 

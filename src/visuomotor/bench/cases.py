@@ -156,14 +156,12 @@ def _visible(cMo: list[float], camera: dict[str, float], tag: float, margin: flo
 
 def goal_reachable(scenario: dict[str, Any]) -> bool:
     """Whether the desired camera pose of a robot scenario has an IK solution 0.05 rad inside the joint limits."""
-    from visuomotor.kinematics.ik import solve_ik
     from visuomotor.sim.loop import Simulation
     from visuomotor.sim.scenario import scenario_from_dict
 
     sim = Simulation(scenario_from_dict(scenario))
     assert sim.robot is not None
-    wMf_goal = sim.target.wMo(0.0) @ inverse(sim.cdMo) @ inverse(sim.eMc)
-    return solve_ik(sim.robot, wMf_goal, sim.q0, limit_margin=0.05).success
+    return sim.goal_reachable(limit_margin=0.05)
 
 
 def case2_cases(quick: bool) -> list[Case]:

@@ -10,6 +10,7 @@ module                  commands
 :mod:`.disassembly`     ``cell``, ``bench cell``, ``disassemble``, ``bench disassembly``
 :mod:`.teleop`          ``teleop``, ``console``, ``bench teleop``, ``bench console``
 :mod:`.perception`      ``perception dataset|train|evaluate``, ``track``, ``bench tracked-servo``
+:mod:`.reliability`     ``bench faults``, ``bench fuzz``
 this module             ``doctor``, ``--version``
 ======================  ===========================================================================================
 
@@ -29,7 +30,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from visuomotor.cli import calibrate, disassembly, learning, perception, servo, teleop
+from visuomotor.cli import calibrate, disassembly, learning, perception, reliability, servo, teleop
 from visuomotor.cli.servo import EXAMPLE_SCENARIO
 
 __all__ = ["EXAMPLE_SCENARIO", "build_parser", "main"]
@@ -54,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     pb = sub.add_parser("bench", help="benchmarks", description="Benchmarks that write JSON + HTML/Markdown reports.")
     bsub = pb.add_subparsers(dest="bench")
-    for group in (servo, learning, calibrate, disassembly, teleop, perception):
+    for group in (servo, learning, calibrate, disassembly, teleop, perception, reliability):
         group.register(sub, bsub)
     return p
 
@@ -74,9 +75,29 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
-    rc = int(args.func(args))
+    try:
+        rc = int(args.func(args))
+    except OSError as exc:  # a path the user gave is a file where a folder is needed, or the reverse, or unwritable
+        option = _option_of_path(args, exc)
+        if option is None:
+            raise
+        print(f"error: {option}: {exc.strerror or exc}: {exc.filename}", file=sys.stderr)
+        return 2
     _record_run(args, sys.argv[1:] if argv is None else list(argv), started, time.perf_counter() - t0, rc)
     return rc
+
+
+def _option_of_path(args: argparse.Namespace, exc: OSError) -> str | None:
+    """The option (``--out``) whose value is the path of ``exc``, or a folder above it; ``None`` when the error is
+    not about a path the user gave."""
+    if not exc.filename:
+        return None
+    failed = Path(str(exc.filename))
+    for dest, value in vars(args).items():
+        for v in value if isinstance(value, (list, tuple)) else [value]:
+            if isinstance(v, (str, Path)) and str(v) and (failed == Path(v) or Path(v) in failed.parents):
+                return "--" + dest.replace("_", "-")
+    return None
 
 
 def _record_run(args: argparse.Namespace, argv: list[str], started: datetime, wall_s: float, rc: int) -> None:

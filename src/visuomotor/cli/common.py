@@ -12,6 +12,17 @@ BENCH_EXIT = ("Exit 0 when every run finished (met and missed targets are in the
               "2 on bad input.")
 
 
+def count_arg(text: str) -> int:
+    """An argparse type for ``--workers``, ``--jobs`` and ``--threads``: an integer within 1..1024."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer within 1..1024, got {text!r}") from None
+    if not 1 <= n <= 1024:
+        raise argparse.ArgumentTypeError(f"must be within 1..1024, got {n}")
+    return n
+
+
 def _crashed(records: list[dict], what: str = "run") -> int:
     """Exit code of a finished benchmark: 1 (after naming them) when some records crashed, else 0."""
     bad = [r for r in records if r.get("status") in ("error", "invalid")]
@@ -50,9 +61,11 @@ def _json_arg(text: str | None, name: str) -> dict:
     try:
         val = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise SystemExit(f"{name} must be a JSON object, e.g. '{{\"miscalibration\": 0.3}}': {exc}") from None
-    if not isinstance(val, dict):
-        raise SystemExit(f"{name} must be a JSON object")
+        val = exc
+    if not isinstance(val, dict):  # bad input: the message, then exit 2 (as argparse does)
+        hint = f": {val}" if isinstance(val, json.JSONDecodeError) else ""
+        print(f"error: {name} must be a JSON object, e.g. '{{\"miscalibration\": 0.3}}'{hint}", file=sys.stderr)
+        raise SystemExit(2)
     return val
 
 

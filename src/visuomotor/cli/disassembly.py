@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import BENCH_EXIT, _crashed, _one_line, _pack_params, _split_list
+from visuomotor.cli.common import BENCH_EXIT, count_arg, _crashed, _one_line, _pack_params, _split_list
 
 
 def _cell_list(pack_name: str) -> int:
@@ -399,7 +399,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pbl.add_argument("--conditions", default=None,
                      help="comma-separated subset of the conditions: nominal and/or fault names (default: all)")
     pbl.add_argument("--pack", default="leaf2011", help="pack name or file (default leaf2011)")
-    pbl.add_argument("--workers", type=int, default=None, help="worker processes (default: min(2, CPUs))")
+    pbl.add_argument("--workers", type=count_arg, default=None, help="worker processes (default: min(2, CPUs))")
     pbl.add_argument("--resume", action="store_true", help="keep the finished trials of DIR/trials.jsonl")
     pbl.add_argument("--with-dynamic-servo", action="store_true",
                      help="also rerun thesis case 1 in MuJoCo dynamics (default on without --quick, ~2.5 min)")
@@ -424,7 +424,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pbd.add_argument("--stack", action="append", default=None, metavar="STACK",
                      help="stack(s) in scope, repeatable or comma list (default front-left for leaf2011, else all)")
     pbd.add_argument("--setup", default=None, help="cell set-up: 1, 3, setup1, setup3 or a file (default setup1)")
-    pbd.add_argument("--workers", type=int, default=1, help="runs in parallel (default 1)")
+    pbd.add_argument("--workers", type=count_arg, default=1, help="runs in parallel (default 1)")
     pbd.add_argument("--resume", action="store_true", help="skip finished runs, resume unfinished ones")
     pbd.add_argument("--no-progress", action="store_true", help="no progress bar (log lines instead)")
     pbd.set_defaults(func=_cmd_bench_disassembly)

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import _bar, _json_arg, _one_line, _progress, _train_run
+from visuomotor.cli.common import count_arg, _bar, _json_arg, _one_line, _progress, _train_run
 
 
 def _cmd_lolimot_generate(args: argparse.Namespace) -> int:
@@ -326,7 +326,7 @@ def _add_sweep_contact(swsub: argparse._SubParsersAction) -> None:  # type: igno
     psc.add_argument("--reward", default="tracking")
     psc.add_argument("--preset", choices=["contact_fast", "contact_thesis"], default="contact_fast")
     psc.add_argument("--backend", choices=["sequential", "processes", "ray"], default="processes")
-    psc.add_argument("--workers", type=int, default=2)
+    psc.add_argument("--workers", type=count_arg, default=2)
     psc.add_argument("--ray-address", default=None, help="address of an existing Ray cluster")
     psc.add_argument("--out", default="out/sweep_contact", help="output folder (default: out/sweep_contact)")
     psc.add_argument("--no-progress", action="store_true")
@@ -347,7 +347,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pbc.add_argument("--rl-episodes", type=int, default=None, help="case-1 training episodes (default 3000)")
     pbc.add_argument("--heightmap-episodes", type=int, default=None, help="case-2 training episodes (default 2000)")
     pbc.add_argument("--bounded-episodes", type=int, default=None, help="case-3 episodes per bound (default 900)")
-    pbc.add_argument("--jobs", type=int, default=None, help="training runs in parallel (default 2)")
+    pbc.add_argument("--jobs", type=count_arg, default=None, help="training runs in parallel (default 2)")
     pbc.add_argument("--trials", type=int, default=None, help="Table 4.6 randomized trials (default 20)")
     pbc.add_argument("--lbmpc-samples", type=int, default=None, help="LBMPC training transitions (default 100000)")
     pbc.add_argument("--seed", type=int, default=None)
@@ -401,7 +401,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pf.add_argument("--rmse-target", type=float, default=None, help="stop a tree at this training RMSE")
     pf.add_argument("--validation-fraction", type=float, default=0.0,
                     help="> 0: hold out this share of the training split and keep the best number of models")
-    pf.add_argument("--jobs", type=int, default=2, help="processes (one tree per output)")
+    pf.add_argument("--jobs", type=count_arg, default=2, help="processes (one tree per output)")
     pf.add_argument("--no-progress", action="store_true")
     pf.set_defaults(func=_cmd_lolimot_fit)
     pe = lsub.add_parser("evaluate", help="RMSE curves, timings and scikit-learn anchors",
@@ -513,7 +513,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     psv.add_argument("--eval-episodes", type=int, default=None, help="evaluation starts (default 20)")
     psv.add_argument("--backend", choices=["sequential", "processes", "ray"], default=None,
                      help="sequential (default), processes (local pool) or ray")
-    psv.add_argument("--workers", type=int, default=None, help="parallel runs for processes/local ray (default 2)")
+    psv.add_argument("--workers", type=count_arg, default=None, help="parallel runs for processes/local ray (default 2)")
     psv.add_argument("--ray-address", default=None, help="existing Ray cluster (implies --backend ray)")
     psv.add_argument("--env", default=None, help="JSON VisualServoConfig overrides")
     psv.add_argument("--set", default=None, help="JSON TrainConfig fields for every run")

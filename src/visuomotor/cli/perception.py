@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import _one_line, _parse_size
+from visuomotor.cli.common import count_arg, _one_line, _parse_size
 
 
 def _cmd_perception_dataset(args: argparse.Namespace) -> int:
@@ -128,7 +128,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "Leaf module's face from the model-based edge tracker. Writes DIR/results.json and DIR/report.{md,html}. "
         "Exit 0 when every law converges in at least 90 % of the starts, 1 when not, 2 on bad input."))
     pbs.add_argument("--starts", type=int, default=10, help="random starts (default 10)")
-    pbs.add_argument("--workers", type=int, default=1)
+    pbs.add_argument("--workers", type=count_arg, default=1)
     pbs.add_argument("--out", type=Path, default=Path("out/bench_tracked_servo"),
                      help="output folder (default: out/bench_tracked_servo)")
     pbs.set_defaults(func=_cmd_bench_tracked_servo)
@@ -162,7 +162,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     ppd.add_argument("--size", default="640x480", help="image size WxH (default 640x480)")
     ppd.add_argument("--pack", default="leaf2011")
     ppd.add_argument("--setup", default="setup1")
-    ppd.add_argument("--workers", type=int, default=1, help="scenes rendered in parallel (default 1)")
+    ppd.add_argument("--workers", type=count_arg, default=1, help="scenes rendered in parallel (default 1)")
     ppd.add_argument("--backend", choices=["processes", "ray"], default="processes",
                      help="local processes (default) or Ray tasks")
     ppd.set_defaults(func=_cmd_perception_dataset)
@@ -181,7 +181,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     ppt.add_argument("--input-size", default="384x288", help="network input WxH, multiples of 32 (default 384x288)")
     ppt.add_argument("--width", type=int, default=32, help="channels of the first stage (default 32)")
     ppt.add_argument("--seed", type=int, default=0)
-    ppt.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
+    ppt.add_argument("--threads", type=count_arg, default=None, help="torch threads (default: torch's choice)")
     ppt.add_argument("--max-images", type=int, default=None, help="train on the first N images only")
     ppt.add_argument("--no-resume", action="store_true", help="start afresh even if a checkpoint exists")
     ppt.set_defaults(func=_cmd_perception_train)

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import BENCH_EXIT, _crashed, _progress
+from visuomotor.cli.common import BENCH_EXIT, count_arg, _crashed, _progress
 
 
 EXAMPLE_SCENARIO = """\
@@ -82,6 +82,10 @@ def _cmd_servo(args: argparse.Namespace) -> int:
         f"{s['method']}: {s['status']} after {s['iterations']} iterations, final Σe² = {s['final_error']:.3g}, "
         f"final pose error {1000 * s['final_position_error_m']:.2f} mm / {s['final_orientation_error_deg']:.3f}°"
     )
+    if "faults" in s:
+        f = s["faults"]
+        print("faults injected (steps): " + (", ".join(f"{k} {v}" for k, v in f["injected"].items()) or "none")
+              + "; reactions: " + (", ".join(f"{k} {v}" for k, v in f["reactions"].items()) or "none"))
     if s.get("backend") == "mujoco":
         rtf = s.get("real_time_factor")
         print(
@@ -143,7 +147,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
         "DIR/report.md and DIR/report.html with figures. Interrupted runs resume from DIR/partial.jsonl. " + BENCH_EXIT))
     pbs.add_argument("--out", default="out/bench_servo", help="output folder (default: out/bench_servo)")
     pbs.add_argument("--quick", action="store_true", help="small configuration (minutes instead of tens of minutes)")
-    pbs.add_argument("--workers", type=int, default=None, help="worker processes (default: number of cores)")
+    pbs.add_argument("--workers", type=count_arg, default=None, help="worker processes (default: number of cores)")
     pbs.add_argument("--suites", nargs="*", default=None,
                      help="subset of suites: classic case1 case2 case3 random random_nn (the learned laws only) rendered lolimot perf (default: all but random_nn, whose cases random includes)")
     pbs.add_argument("--no-resume", action="store_true", help="ignore DIR/partial.jsonl and start over")

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from visuomotor.cli.common import _one_line, _parse_size, _teleop_task_args
+from visuomotor.cli.common import count_arg, _one_line, _parse_size, _teleop_task_args
 
 
 def _cmd_console(args: argparse.Namespace) -> int:
@@ -46,7 +46,7 @@ def _cmd_teleop(args: argparse.Namespace) -> int:
                                target=args.target, seed=args.seed, pos_scale=args.pos_scale,
                                force_preset=args.force_preset)
         res = run_teleop_task(cfg)
-    except (TeleopError, PackError, SkillError, ValidationError) as exc:
+    except (TeleopError, PackError, SkillError, ValidationError, ValueError) as exc:  # MappingError: bad preset
         print(f"error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
@@ -129,7 +129,7 @@ def register(sub: argparse._SubParsersAction, bsub: argparse._SubParsersAction) 
     pbt.add_argument("--out", default="out/bench_teleop", help="output folder (default: out/bench_teleop)")
     pbt.add_argument("--quick", action="store_true", help="one target per task, one seed (about a minute)")
     pbt.add_argument("--seeds", type=int, default=None, help="trials per task and mapping (default 10, quick 1)")
-    pbt.add_argument("--workers", type=int, default=1, help="items in parallel (default 1)")
+    pbt.add_argument("--workers", type=count_arg, default=1, help="items in parallel (default 1)")
     pbt.add_argument("--fresh", action="store_true", help="ignore DIR/partial.jsonl and run everything again")
     pbt.set_defaults(func=_cmd_bench_teleop)
 

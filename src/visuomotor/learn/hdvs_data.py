@@ -74,6 +74,12 @@ class HDVSDataConfig:
             raise ValueError(f"depth_range must satisfy 0.05 ≤ lo < hi ≤ 20 m, got {self.depth_range}")
         if not 0.0 <= self.roll_max < np.pi:
             raise ValueError(f"roll_max must be within [0, π) rad (θu is discontinuous at π), got {self.roll_max}")
+        if not 0.0 <= self.tilt_max <= np.pi / 2:
+            raise ValueError(f"tilt_max must be within [0, π/2] rad, got {self.tilt_max}")
+        if not 0.0 <= self.margin_px <= 200.0:
+            raise ValueError(f"margin_px must be within [0, 200] px, got {self.margin_px}")
+        if not 0.01 <= self.tag_size <= 2.0:
+            raise ValueError(f"tag_size must be within [0.01, 2] m, got {self.tag_size}")
 
 
 def camera_premise(s_star: Any, Z_star: Any) -> FloatArray:

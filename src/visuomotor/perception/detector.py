@@ -24,6 +24,8 @@ detector needs nothing beyond torch, runs its inference in tens of milliseconds 
 
 from __future__ import annotations
 
+import pickle
+
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -249,8 +251,11 @@ class Detector:
             p = p / "model.pt"
         if not p.is_file():
             raise FileNotFoundError(f"no detector model at {p}")
-        d = torch.load(p, map_location="cpu", weights_only=False)
-        cfg = DetectorConfig(**{**d["config"], "classes": tuple(d["config"]["classes"])})
-        net = CenterNet(cfg)
-        net.load_state_dict(d["state"])
+        try:  # tensors and plain data only: a model file is never executed
+            d = torch.load(p, map_location="cpu", weights_only=True)
+            cfg = DetectorConfig(**{**d["config"], "classes": tuple(d["config"]["classes"])})
+            net = CenterNet(cfg)
+            net.load_state_dict(d["state"])
+        except (pickle.UnpicklingError, RuntimeError, EOFError, KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"{p} is not a visuomotor detector model (perception train writes one): {exc}") from exc
         return cls(net)

@@ -11,6 +11,8 @@ IoU ≥ 0.5 whatever their class) and the inference time per frame.
 
 from __future__ import annotations
 
+import pickle
+
 import json
 import math
 import sys
@@ -126,8 +128,11 @@ def train(data: str | Path, out: str | Path, cfg: TrainConfig, resume: bool = Tr
     ck = out / "checkpoint.pt"
     start = 0
     if resume and ck.is_file():
-        st = torch.load(ck, map_location="cpu", weights_only=False)
-        if st.get("train_config") != cfg.model_dump() or st.get("data") != str(data.resolve()):
+        try:
+            st = torch.load(ck, map_location="cpu", weights_only=True)
+        except (pickle.UnpicklingError, RuntimeError, EOFError) as exc:
+            raise ValueError(f"{ck} is not a training checkpoint (delete it or use --no-resume): {exc}") from exc
+        if not isinstance(st, dict) or st.get("train_config") != cfg.model_dump() or st.get("data") != str(data.resolve()):
             raise ValueError(f"{ck} was written by another training configuration or dataset; use another --out "
                              "or --no-resume")
         net.load_state_dict(st["net"])

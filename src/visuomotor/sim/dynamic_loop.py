@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from visuomotor.robots.serial import SerialChain, manipulability_from_jacobian
+from visuomotor.sim.faults import LOST_STATUS
 from visuomotor.sim.loop import _ZERO_TWIST, MIN_DEPTH, Simulation, _overlay, _write_gif
 from visuomotor.sim.metrics import summarize
 from visuomotor.sim.result import RunResult
@@ -180,6 +181,10 @@ class DynamicSimulation(Simulation):
         q_ref = self.q0.copy()
         qd_hold = np.zeros(n)
         st = self._law_state()
+        faults = self.fault_injector(T)
+        screen = self.measurement_screen()
+        unreachable = sc.stop.check_reachable and not self.goal_reachable()
+        whys: list[str | None] = []  # the screen's reason per period's frame
         lost_run = lost_total = jl_violations = clamped_steps = vel_scaled_steps = 0
         status = "max_iterations"
         thr, noise, max_d2 = sc.stop.error_sq_below, sc.noise.pixel_std, sc.max_distance**2
@@ -208,10 +213,19 @@ class DynamicSimulation(Simulation):
                     video.append(_overlay(frame, uv, st.desired_pixels, rec_px[:k]))
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
-            rec_px[k] = uv
-            rec_vis[k] = visible = self.camera.all_in_image(uv)
+            why = None
+            if faults is None:  # nothing corrupts the stream: the screen's checks would only cost time
+                rec_px[k] = uv
+                visible = self.camera.all_in_image(uv)
+            else:
+                got, why = screen.accept(*faults.measure(k, uv), k)
+                visible = got is not None and self.camera.all_in_image(got)
+                if got is not None:
+                    uv = rec_px[k] = got
+            rec_vis[k] = visible
             s_now = self.believed.pixel_to_normalized(uv) if visible else None
             seen.append(s_now)
+            whys.append(why)
             if s_now is not None:
                 e = (s_now - st.s_star).ravel()
                 rec_e[k], rec_esq[k] = e, float(e @ e)
@@ -225,26 +239,33 @@ class DynamicSimulation(Simulation):
                     break
             if k == sc.max_iterations:
                 break  # the state after max_iterations control updates is recorded; no further command
+            if unreachable:
+                status = "unreachable_goal"
+                break
             # ---- controller ------------------------------------------------------------------------------
             t0 = time.perf_counter()
             v = _ZERO_TWIST
             if arrived:
                 measured = False
+                why = whys[k - L]
                 if s is not None:
                     v, measured, flipped = self._law_twist(st, s, rec_cMo[k - L], t - L * sc.dt)
                     if flipped and s_now is not None:
                         e = (s_now - st.s_star).ravel()
                         rec_e[k], rec_esq[k] = e, float(e @ e)
+                    if measured and not np.isfinite(v).all():  # a numerical failure, not a loss of view
+                        v, measured, why = _ZERO_TWIST, False, "non_finite_twist"
+                        screen.count(why)
                 if measured:
                     lost_run = 0
                 else:
                     lost_run += 1
                     lost_total += 1
                     if lost_run >= sc.max_lost_steps:
-                        status = "features_lost"
+                        status = LOST_STATUS.get(why or "features_lost", "features_lost")
                         break
                 cmd = self.controller.command(q, v, sc.dt, kinematics=ks)
-                qd_c = cmd.qd
+                qd_c = cmd.qd if np.isfinite(cmd.qd).all() else np.zeros(n)
                 rec_w[k], rec_leak[k] = cmd.manipulability, cmd.leakage
                 clamped_steps += int(cmd.clamped.any())
                 vel_scaled_steps += int(cmd.velocity_scale > 1.0)
@@ -281,6 +302,9 @@ class DynamicSimulation(Simulation):
             velocity_scaled_steps=vel_scaled_steps, guard_flipped=st.guard_flipped,
         )
         result.summary.update(self._dynamics_summary(last, wall))
+        if sc.faults is not None:
+            result.summary["faults"] = {"injected": faults.seen() if faults is not None else {},
+                                        "reactions": dict(screen.reactions)}
         if self.scene is not None:
             result.summary.update({
                 "render_ms": float(np.nanmean(rec_render[sl])), "detect_ms": float(np.nanmean(rec_detect[sl])),
@@ -318,6 +342,9 @@ def _check_backend(sc: Scenario, dyn: DynamicsConfig) -> None:
     if sc.robot is None:
         raise ScenarioError("the mujoco backend needs robot: panda | iiwa | ur10e (the camera arm simulated in "
                             "dynamics); this scenario has a free-flying camera (robot: null)")
+    if sc.faults is not None and any(e.kind == "joint_stuck" for e in sc.faults.events):
+        raise ScenarioError("faults.events: joint_stuck runs on the kinematic backend only (the mujoco backend's "
+                            "joints are driven by torque; a failing drive is not modelled there)")
     if dyn.detection != "rendered":
         return
     hint = " (or set dynamics.detection: projected)"

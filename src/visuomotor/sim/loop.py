@@ -5,7 +5,9 @@ Each iteration ``k`` (time ``t = k·dt``):
 1. the true camera pose ``wMc`` (free-flying camera state, or ``fk(q)·eMc`` on a robot) and target ``wMo(t)``
    give the true ``cMo``; the target points are projected with the **true** camera (with distortion) and
    Gaussian pixel noise is added;
-2. if a point is behind the camera or outside the image the features are *lost*: the twist is zero that step
+2. injected faults (a ``faults:`` block, :mod:`visuomotor.sim.faults`) corrupt what the controller receives, and
+   its screen rejects, holds or reorders a bad measurement; if a point is behind the camera or outside the
+   image, or the measurement was rejected, the features are *lost*: the twist is zero that step
    (``max_lost_steps`` consecutive losses end the run);
 3. the controller converts pixels with its **believed** camera, estimates ``cMo`` from the (believed) tag
    model by homography + Gauss–Newton (so calibration and tag-size errors become pose errors), and checks the
@@ -36,9 +38,11 @@ from visuomotor.kinematics.eye_in_hand import EyeInHandController
 from visuomotor.servo import AdaptiveGain, ConstantGain, FeaturesUnavailable, Measurement, Servo, make_law
 from visuomotor.robots.serial import manipulability_from_jacobian
 from visuomotor.servo.guard import RZ_PI, choose_goal
+from visuomotor.sim.faults import LOST_STATUS, FaultInjector, MeasurementScreen, joint_tracking_fault
 from visuomotor.sim.metrics import summarize
 from visuomotor.sim.result import RunResult
 from visuomotor.sim.scenario import CameraConfig, Scenario
+from visuomotor.sim.stall import stall_status
 from visuomotor.sim.target import SecondArmTarget, TargetMotion, TrajectoryTarget
 from visuomotor.spatial import exp_map, inverse, pose_from_vector
 from visuomotor.vision import PoseEstimationError, estimate_pose
@@ -333,8 +337,15 @@ class Simulation:
         rec_render = np.full(T, np.nan)
         rec_detect = np.full(T, np.nan)
         video: list[Any] | None = [] if (self.scene is not None and sc.render.video) else None
+        faults = self.fault_injector(T)
+        screen = self.measurement_screen()
+        stuck_run = nonfinite_commands = 0
+        lost_why = "features_lost"
         robot = self.robot
+        W = sc.stop.stall_window if robot is not None and not self.target.moving else 0
+        unreachable = sc.stop.check_reachable and robot is not None and not self.goal_reachable()
         if robot is not None:
+            rec_clamp = np.zeros(T, dtype=bool)
             rec_q = np.zeros((T, robot.n))
             rec_qd = np.zeros((T, robot.n))
             rec_w = np.zeros(T)
@@ -375,8 +386,15 @@ class Simulation:
                     video.append(_overlay(frame, uv, st.desired_pixels, rec_px[:k]))
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
-            rec_px[k] = uv
-            visible = self.camera.all_in_image(uv)
+            why = None
+            if faults is None:  # nothing corrupts the stream: the screen's checks would only cost time
+                rec_px[k] = uv
+                visible = self.camera.all_in_image(uv)
+            else:
+                got, why = screen.accept(*faults.measure(k, uv), k)
+                visible = got is not None and self.camera.all_in_image(got)
+                if got is not None:
+                    uv = rec_px[k] = got
             rec_vis[k] = visible
             s = None
             if visible:
@@ -389,6 +407,9 @@ class Simulation:
                     break
             if k == sc.max_iterations:
                 break  # the state after max_iterations control updates is recorded; no further command
+            if unreachable:
+                status = "unreachable_goal"
+                break
             # ---- controller ------------------------------------------------------------------------------
             t0 = time.perf_counter()
             v = _ZERO_TWIST
@@ -398,28 +419,53 @@ class Simulation:
                 if flipped:
                     e = (s - st.s_star).ravel()
                     rec_e[k], rec_esq[k] = e, float(e @ e)
+                if measured and not np.isfinite(v).all():  # a numerical failure, not a loss of view
+                    v, measured, why = _ZERO_TWIST, False, "non_finite_twist"
+                    screen.count(why)
             if measured:
                 lost_run = 0
             else:
                 lost_run += 1
                 lost_total += 1
+                lost_why = why or "features_lost"
                 if lost_run >= sc.max_lost_steps:
-                    status = "features_lost"
+                    status = LOST_STATUS.get(lost_why, "features_lost")
                     break
             if robot is not None:
                 cmd = self.controller.command(q, v, sc.dt, kinematics=ks)  # type: ignore[union-attr]
-                rec_qd[k] = cmd.qd
+                qd = cmd.qd
+                if not np.isfinite(qd).all():
+                    qd, nonfinite_commands = np.zeros(robot.n), nonfinite_commands + 1
+                rec_qd[k] = qd
                 rec_w[k] = cmd.manipulability
                 rec_leak[k] = cmd.leakage
-                clamped_steps += int(cmd.clamped.any())
+                rec_clamp[k] = cmd.clamped.any()
+                clamped_steps += int(rec_clamp[k])
                 vel_scaled_steps += int(cmd.velocity_scale > 1.0)
-                q = q + cmd.qd * sc.dt
-                if (np.abs(cmd.qd) > qd_lim).any() or (q < q_lo).any() or (q > q_hi).any():
+                q_cmd = q + qd * sc.dt
+                if faults is not None:  # the encoders against the commanded step (joints only fail when injected)
+                    q_new = faults.move_joints(k, q, q_cmd)
+                    stuck_run = stuck_run + 1 if joint_tracking_fault(q_new, q_cmd, q).any() else 0
+                    q_cmd = q_new
+                q = q_cmd
+                if (np.abs(qd) > qd_lim).any() or (q < q_lo).any() or (q > q_hi).any():
                     jl_violations += 1
+                if faults is not None and stuck_run >= faults.cfg.joint_fault_steps:
+                    screen.count("joint_fault")
+                    status = "joint_fault"
+                    rec_time[k] = (time.perf_counter() - t0) * 1e6
+                    rec_v[k] = v
+                    break
             else:
                 wMc = wMc @ exp_map(v, sc.dt)
             rec_time[k] = (time.perf_counter() - t0) * 1e6
             rec_v[k] = v
+            if W and k >= W and k % 10 == 0:
+                stalled = stall_status(rec_esq[k - W:k + 1], rec_clamp[k - W + 1:k + 1], rec_w[k - W + 1:k + 1],
+                                       sc.stop.singular_below, thr)
+                if stalled:
+                    status = stalled
+                    break
         if self.target.moving and status == "max_iterations":
             status = "tracked"
         last = k
@@ -450,7 +496,37 @@ class Simulation:
             velocity_scaled_steps=vel_scaled_steps, guard_flipped=st.guard_flipped,
         )
         result.summary.update(render_stats)
+        if sc.faults is not None:
+            result.summary["faults"] = {"injected": faults.seen() if faults is not None else {},
+                                        "reactions": dict(screen.reactions), "nonfinite_commands": nonfinite_commands}
         return result
+
+    def goal_reachable(self, limit_margin: float = 0.05) -> bool:
+        """Whether the desired camera pose has an IK solution ``limit_margin`` rad inside the joint limits (from
+        the start configuration; a free camera always reaches its goal)."""
+        from visuomotor.kinematics.ik import solve_ik
+
+        if self.robot is None:
+            return True
+        wMf_goal = self.target.wMo(0.0) @ inverse(self.cdMo) @ inverse(self.eMc)
+        return solve_ik(self.robot, wMf_goal, self.q0, limit_margin=limit_margin).success
+
+    def fault_injector(self, n_steps: int) -> FaultInjector | None:
+        """The scenario's injected faults over ``n_steps`` steps (``None`` without a ``faults:`` block)."""
+        sc = self.sc
+        if sc.faults is None or not sc.faults.events:
+            return None
+        if self.robot is not None:
+            for e in sc.faults.events:
+                if e.kind == "joint_stuck" and e.joint >= self.robot.n:
+                    raise ValueError(f"faults.events: joint_stuck joint must be within 0..{self.robot.n - 1} for "
+                                     f"the {self.robot.name}, got {e.joint}")
+        return FaultInjector(sc.faults, n_steps, sc.seed)
+
+    def measurement_screen(self) -> MeasurementScreen:
+        """The controller's measurement check (:class:`~visuomotor.sim.faults.MeasurementScreen`)."""
+        cfg = self.sc.faults
+        return MeasurementScreen(self.points.shape[0], **({"max_age_steps": cfg.max_age_steps} if cfg else {}))
 
 
 def _overlay(frame: Any, uv: FloatArray, desired: FloatArray, history: FloatArray) -> Any:

@@ -27,6 +27,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from visuomotor.servo import METHODS
+from visuomotor.sim.faults import FaultsConfig
 
 
 class ScenarioError(ValueError):
@@ -239,7 +240,19 @@ class SaturationConfig(_Strict):
 
 
 class StopConfig(_Strict):
+    """When a run ends early: converged (``error_sq_below``), or, for a robot servoing a fixed target, stalled —
+    its error ``Σe²``, still above 100 × ``error_sq_below``, fell by less than 1 % over ``stall_window``
+    iterations while the position limits clamped a
+    joint in at least 90 % of them (``joint_limit_stall``) or the manipulability stayed below ``singular_below``
+    (``singular``); ``stall_window: 0`` never ends a run as stalled (the kinematic backend; the mujoco backend
+    does not end runs as stalled yet). ``check_reachable`` solves the IK of the
+    desired camera pose (0.05 rad inside the joint limits) before the run and ends it at once as
+    ``unreachable_goal`` when there is none."""
+
     error_sq_below: float = Field(1e-4, gt=0.0, le=1.0)
+    stall_window: int = Field(100, ge=0, le=1_000_000)
+    singular_below: float = Field(1e-3, ge=0.0, le=1.0)
+    check_reachable: bool = False
 
 
 class NoiseConfig(_Strict):
@@ -352,6 +365,7 @@ class Scenario(_Strict):
     max_lost_steps: int = Field(10, ge=1, le=100_000)
     max_distance: float = Field(10.0, gt=0.0, le=1e4)
     seed: int = Field(0, ge=0, le=2**32 - 1)
+    faults: FaultsConfig | None = None  # injected faults and the reaction thresholds (visuomotor.sim.faults)
 
     @field_validator("method")
     @classmethod
@@ -366,6 +380,12 @@ class Scenario(_Strict):
         if isinstance(v, float) and not 0.0 < v <= 1e3:
             raise ValueError(f"gain must be within (0, 1000], got {v}")
         return v
+
+    @model_validator(mode="after")
+    def _faults(self) -> "Scenario":
+        if self.faults is not None and self.robot is None and any(e.kind == "joint_stuck" for e in self.faults.events):
+            raise ValueError("faults.events: joint_stuck needs a robot (the free camera has no joints)")
+        return self
 
     @model_validator(mode="after")
     def _calibration(self) -> "Scenario":
