@@ -213,15 +213,7 @@ class DynamicSimulation(Simulation):
                     video.append(_overlay(frame, uv, st.desired_pixels, rec_px[:k]))
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
-            why = None
-            if faults is None:  # nothing corrupts the stream: the screen's checks would only cost time
-                rec_px[k] = uv
-                visible = self.camera.all_in_image(uv)
-            else:
-                got, why = screen.accept(*faults.measure(k, uv), k)
-                visible = got is not None and self.camera.all_in_image(got)
-                if got is not None:
-                    uv = rec_px[k] = got
+            uv, visible, why = self._receive(k, uv, faults, screen, rec_px)
             rec_vis[k] = visible
             s_now = self.believed.pixel_to_normalized(uv) if visible else None
             seen.append(s_now)

@@ -386,15 +386,7 @@ class Simulation:
                     video.append(_overlay(frame, uv, st.desired_pixels, rec_px[:k]))
             if noise > 0.0:
                 uv = uv + rng.normal(0.0, noise, uv.shape)
-            why = None
-            if faults is None:  # nothing corrupts the stream: the screen's checks would only cost time
-                rec_px[k] = uv
-                visible = self.camera.all_in_image(uv)
-            else:
-                got, why = screen.accept(*faults.measure(k, uv), k)
-                visible = got is not None and self.camera.all_in_image(got)
-                if got is not None:
-                    uv = rec_px[k] = got
+            uv, visible, why = self._receive(k, uv, faults, screen, rec_px)
             rec_vis[k] = visible
             s = None
             if visible:
@@ -500,6 +492,19 @@ class Simulation:
             result.summary["faults"] = {"injected": faults.seen() if faults is not None else {},
                                         "reactions": dict(screen.reactions), "nonfinite_commands": nonfinite_commands}
         return result
+
+    def _receive(self, k: int, uv: FloatArray, faults: FaultInjector | None, screen: MeasurementScreen,
+                 rec_px: FloatArray) -> tuple[FloatArray, bool, str | None]:
+        """What the controller gets at step ``k`` from the camera's corners ``uv``: the corners (recorded in
+        ``rec_px``), whether all of them are in the image, and the screen's reason when it rejected them."""
+        if faults is None:  # nothing corrupts the stream: the screen's checks would only cost time
+            rec_px[k] = uv
+            return uv, self.camera.all_in_image(uv), None
+        got, why = screen.accept(*faults.measure(k, uv), k)
+        if got is None:
+            return uv, False, why
+        rec_px[k] = got
+        return got, self.camera.all_in_image(got), why
 
     def goal_reachable(self, limit_margin: float = 0.05) -> bool:
         """Whether the desired camera pose has an IK solution ``limit_margin`` rad inside the joint limits (from
