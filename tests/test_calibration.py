@@ -70,3 +70,22 @@ def test_cli_on_a_folder_of_images_and_poses(views, tmp_path):
     assert np.linalg.norm(np.array(eMc[:3]) - EMC[:3, 3]) < 1e-3
     assert "&id" not in emc_yaml.read_text() and "*id" not in emc_yaml.read_text()  # no YAML anchors
     assert main(["calibrate", "handeye", "--images", str(folder), "--out", str(emc_yaml)]) == 2  # poses missing
+
+
+def test_the_calibration_figures_the_docs_quote_hold_with_the_defaults(tmp_path):
+    """docs/calibration.md quotes the defaults' figures (0.356 px RMS, px/py within 0.75 px, principal point
+    within 1.07 px; eMc within 1.18-1.28 mm / 0.08°): a regression past them, with a tenth of margin, fails."""
+    import yaml
+
+    from visuomotor.cli import main
+
+    cam, emc = tmp_path / "cam.yaml", tmp_path / "emc.yaml"
+    assert main(["calibrate", "intrinsic", "--out", str(cam)]) == 0
+    c = yaml.safe_load(cam.read_text())
+    assert c["reprojection_rms_px"] <= 0.39 and c["views_used"] == 20
+    err = c["error_vs_truth_px"]
+    assert abs(err["px"]) <= 0.83 and abs(err["py"]) <= 0.83
+    assert abs(err["u0"]) <= 1.18 and abs(err["v0"]) <= 1.18
+    assert main(["calibrate", "handeye", "--out", str(emc)]) == 0
+    for method, r in yaml.safe_load(emc.read_text())["all_methods"].items():
+        assert r["translation_error_mm"] <= 1.41 and r["rotation_error_deg"] <= 0.093, method
