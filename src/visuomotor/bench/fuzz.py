@@ -216,6 +216,9 @@ def run_one(argv: list[str], budget_s: float, entry: str = "visuomotor.cli") -> 
         fired.append(True)
         for child in multiprocessing.active_children():  # a pool's workers: its shutdown would wait for them
             child.terminate()
+        # raised inside compiled code the exception can come back as another one, which the command may catch
+        # and go on: the alarm fires again until the run is over
+        signal.setitimer(signal.ITIMER_REAL, 0.5)
         raise _Budget()
 
     err = io.StringIO()
@@ -227,9 +230,10 @@ def run_one(argv: list[str], budget_s: float, entry: str = "visuomotor.cli") -> 
         sys.stdin = io.StringIO("")
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             rc = main(argv)
-        rec["outcome"] = "ran" if rc in (0, 1) else "rejected" if rc == 2 else f"exit_{rc}"
+        rec["outcome"] = "budget" if fired else "ran" if rc in (0, 1) else "rejected" if rc == 2 else f"exit_{rc}"
     except SystemExit as exc:
-        rec["outcome"] = "usage" if exc.code == 2 else "ran" if exc.code in (0, None) else f"exit_{exc.code}"
+        rec["outcome"] = "budget" if fired else "usage" if exc.code == 2 else "ran" if exc.code in (0, None) \
+            else f"exit_{exc.code}"
     except KeyboardInterrupt:
         raise
     except BaseException as exc:  # noqa: BLE001 - what this benchmark looks for
